@@ -1,0 +1,260 @@
+"""Gradations: the size classes of the aggregate and how many particles each one has.
+
+A :class:`Gradation` is a list of size classes (diameter in mm, particle count), stored
+largest class first because random sequential addition places the largest particles first.
+Counts come either directly (the paper's Table 1, see :func:`paper_gradation`) or from an
+area (2D) / volume (3D) fraction of the specimen (:meth:`Gradation.from_fractions`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from partfrac.geometry.particles import Box
+
+__all__ = [
+    "PAPER_DIAMETERS",
+    "PAPER_SPECIMENS",
+    "Gradation",
+    "paper_box",
+    "paper_gradation",
+]
+
+
+def _as_counts(counts: ArrayLike) -> NDArray[np.int64]:
+    """``counts`` as int64, accepting integer dtypes and integral floats only."""
+    arr = np.asarray(counts)
+    if arr.dtype.kind == "b" or arr.dtype.kind not in "iuf":
+        raise ValueError(
+            f"counts: expected non-negative integers, got an array of dtype {arr.dtype}"
+        )
+    arr = arr.reshape(-1)
+    if arr.dtype.kind == "f":
+        bad = np.flatnonzero(~np.isfinite(arr) | (arr != np.round(arr)))
+        if bad.size:
+            raise ValueError(
+                f"counts: expected non-negative integers, got {arr[bad[:10]].tolist()} "
+                f"at classes {bad[:10].tolist()}"
+            )
+    bad = np.flatnonzero(arr < 0)
+    if bad.size:
+        raise ValueError(
+            f"counts: expected non-negative integers, got {arr[bad[:10]].tolist()} "
+            f"at classes {bad[:10].tolist()}"
+        )
+    return arr.astype(np.int64)
+
+
+def _as_diameters(diameters: ArrayLike) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(diameters, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"diameters: expected positive finite numbers in mm, got {diameters!r}"
+        ) from exc
+    if arr.size == 0:
+        raise ValueError("diameters: expected at least one size class, got none")
+    bad = np.flatnonzero(~np.isfinite(arr) | (arr <= 0))
+    if bad.size:
+        raise ValueError(
+            f"diameters: expected positive finite diameters in mm, got {arr[bad[:10]].tolist()} "
+            f"at classes {bad[:10].tolist()}"
+        )
+    return arr
+
+
+def _particle_measure(diameters: NDArray[np.float64], dim: int) -> NDArray[np.float64]:
+    """Area (2D, mm²) or volume (3D, mm³) of one particle of each diameter."""
+    if dim == 2:
+        return np.pi * diameters**2 / 4.0
+    return np.pi * diameters**3 / 6.0
+
+
+@dataclass(frozen=True)
+class Gradation:
+    """Size classes of the aggregate, largest first.
+
+    Parameters
+    ----------
+    diameters
+        ``(k,)`` particle diameters in mm, positive, finite and distinct. Given in any order;
+        stored sorted descending (the counts are reordered with them).
+    counts
+        ``(k,)`` number of particles of each class, non-negative integers (integral floats
+        such as ``2.0`` are accepted).
+
+    Raises
+    ------
+    ValueError
+        If a diameter is not positive and finite, a count is not a non-negative integer,
+        the lengths differ, or a diameter appears twice.
+    """
+
+    diameters: NDArray[np.float64]
+    counts: NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        d = _as_diameters(self.diameters)
+        c = _as_counts(self.counts)
+        if c.size != d.size:
+            raise ValueError(f"counts: expected {d.size} counts (one per diameter), got {c.size}")
+        order = np.argsort(-d, kind="stable")
+        d = np.ascontiguousarray(d[order])
+        c = np.ascontiguousarray(c[order])
+        dup = np.flatnonzero(d[1:] == d[:-1])
+        if dup.size:
+            raise ValueError(
+                f"diameters: expected distinct diameters, got {np.unique(d[dup]).tolist()} mm "
+                "more than once"
+            )
+        d.setflags(write=False)
+        c.setflags(write=False)
+        object.__setattr__(self, "diameters", d)
+        object.__setattr__(self, "counts", c)
+
+    @classmethod
+    def from_fractions(cls, diameters: ArrayLike, fractions: ArrayLike, box: Box) -> Gradation:
+        """The gradation whose classes fill given fractions of a box.
+
+        The count of class ``i`` is ``fractions[i] * box.volume / v_i`` rounded to the nearest
+        integer (halves round up), with ``v_i`` the area ``π d²/4`` (2D box) or volume
+        ``π d³/6`` (3D box) of one particle.
+
+        Parameters
+        ----------
+        diameters
+            ``(k,)`` particle diameters in mm.
+        fractions
+            ``(k,)`` area (2D) or volume (3D) fraction of the box taken by each class, each
+            in ``[0, 1)``, summing to less than 1.
+        box
+            The specimen; its dimension decides between areas and volumes.
+
+        Returns
+        -------
+        Gradation
+        """
+        d = _as_diameters(diameters)
+        try:
+            f = np.asarray(fractions, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"fractions: expected numbers in [0, 1), got {fractions!r}") from exc
+        if f.size != d.size:
+            raise ValueError(
+                f"fractions: expected {d.size} fractions (one per diameter), got {f.size}"
+            )
+        bad = np.flatnonzero(~np.isfinite(f) | (f < 0) | (f >= 1))
+        if bad.size:
+            raise ValueError(
+                f"fractions: expected each fraction in [0, 1), got {f[bad[:10]].tolist()} "
+                f"at classes {bad[:10].tolist()}"
+            )
+        total = float(f.sum())
+        if total >= 1:
+            raise ValueError(f"fractions: expected a sum below 1, got {total:.6g}")
+        exact = f * box.volume / _particle_measure(d, box.dim)
+        return cls(d, np.floor(exact + 0.5).astype(np.int64))
+
+    @property
+    def n_classes(self) -> int:
+        return int(self.diameters.size)
+
+    @property
+    def n_particles(self) -> int:
+        """Total number of particles over all classes."""
+        return int(self.counts.sum())
+
+    def radii(self) -> NDArray[np.float64]:
+        """``(n_particles,)`` radii in mm in placement order (largest class first)."""
+        return np.repeat(self.diameters / 2.0, self.counts)
+
+    def fractions(self, box: Box) -> NDArray[np.float64]:
+        """``(k,)`` area (2D) or volume (3D) fraction of ``box`` taken by each class."""
+        return self.counts * _particle_measure(self.diameters, box.dim) / box.volume
+
+
+# --- The paper's specimens (Bažant et al. 1990, Table 1) ---------------------------------
+
+PAPER_DIAMETERS: tuple[float, ...] = (12.0, 8.0, 5.0, 3.0, 1.0)
+"""Diameters in mm of the paper's five size classes; the maximum aggregate size is 12 mm."""
+
+_COUNTS_1 = (2, 16, 14, 68, 35)
+_COUNTS_2 = (9, 66, 58, 273, 140)
+_COUNTS_3 = (39, 264, 235, 1095, 563)
+
+# name -> (depth d in mm, counts per class of PAPER_DIAMETERS)
+_PAPER_TABLE: MappingProxyType[str, tuple[float, tuple[int, ...]]] = MappingProxyType(
+    {
+        "1A": (36.0, _COUNTS_1),
+        "1B": (36.0, _COUNTS_1),
+        "1C": (36.0, _COUNTS_1),
+        "1D": (36.0, _COUNTS_1),
+        "2A": (72.0, _COUNTS_2),
+        "2B": (72.0, _COUNTS_2),
+        "3A": (144.0, _COUNTS_3),
+    }
+)
+
+PAPER_SPECIMENS: tuple[str, ...] = tuple(_PAPER_TABLE)
+"""Names of the paper's direct-tension specimens (Table 1): 1A–1D, 2A–2B, 3A."""
+
+
+def _paper_entry(name: str) -> tuple[float, tuple[int, ...]]:
+    key = str(name).strip().upper()
+    try:
+        return _PAPER_TABLE[key]
+    except KeyError:
+        raise ValueError(
+            f"name: expected one of {', '.join(PAPER_SPECIMENS)} (case-insensitive), got {name!r}"
+        ) from None
+
+
+def paper_gradation(name: str) -> Gradation:
+    """The gradation of one of the paper's specimens (Table 1).
+
+    Parameters
+    ----------
+    name
+        Specimen name, one of :data:`PAPER_SPECIMENS` (case-insensitive). Specimens with the
+        same number (1A–1D, 2A–2B) share one gradation; they differ only in the random
+        configuration.
+
+    Returns
+    -------
+    Gradation
+        Diameters :data:`PAPER_DIAMETERS` (mm) with the counts of Table 1.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a paper specimen.
+    """
+    _, counts = _paper_entry(name)
+    return Gradation(np.array(PAPER_DIAMETERS), np.array(counts, dtype=np.int64))
+
+
+def paper_box(name: str) -> Box:
+    """The 2D box of one of the paper's direct-tension specimens.
+
+    Parameters
+    ----------
+    name
+        Specimen name, one of :data:`PAPER_SPECIMENS` (case-insensitive).
+
+    Returns
+    -------
+    Box
+        ``Box((L, d))`` with depth d = 36, 72 or 144 mm and length L = 8d/3 = 96, 192 or
+        384 mm.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a paper specimen.
+    """
+    depth, _ = _paper_entry(name)
+    return Box(np.array([8.0 * depth / 3.0, depth]))

@@ -1,0 +1,321 @@
+"""The strut law on arrays: the matrix layer's triangular softening in series with elastic particles.
+
+Every function here works on whole arrays of struts at once; nothing imports the network.
+
+A strut of initial stiffness ``S`` (Eqs. 1–3), strength ``P_t = A f_t`` and elongation ``Δ``
+follows the piecewise-linear force–elongation law (SPEC §3)::
+
+    P = S Δ                             Δ ≤ Δ_p = P_t / S           (virgin, also compression)
+    P = P_t + k_s (Δ − Δ_p)             Δ_p ≤ Δ ≤ Δ_f = 2 G_f / f_t  (softening envelope)
+    P = 0                               Δ ≥ Δ_f                      (a fully formed crack)
+
+``k_s = −P_t / (Δ_f − Δ_p)`` is the matrix softening modulus ``E_s A / L_m`` in series with the
+elastic particle segments. The history variable ``κ`` is the largest elongation reached
+(``κ = Δ_p`` for a virgin strut). Below the envelope a damaged strut (``κ > Δ_p``) unloads
+
+* ``parallel`` (the paper's rule): on ``P = S (Δ − Δ_pl)`` with ``Δ_pl = κ − P_env(κ)/S``; for
+  ``0 ≤ Δ ≤ Δ_pl`` the crack is open and carries nothing; for ``Δ ≤ 0`` the crack is closed
+  and the strut is linear elastic with ``S`` (no compressive failure);
+* ``secant`` (option): on ``P = (P_env(κ)/κ) Δ`` back to the origin; ``P = S Δ`` for ``Δ ≤ 0``.
+
+A fully broken strut has dissipated ``½ P_t Δ_f = G_f A`` exactly.
+
+Snapback struts (``Δ_f ≤ Δ_p``: small ``G_f`` or long, compliant struts; this includes the
+matrix-level condition ``ε_f ≤ ε_p`` of the paper) cannot soften stably under any control of
+their own elongation. They are made brittle: their envelope drops from ``P_t`` to 0 at
+``Δ_p`` (``Δ_f`` is set to ``Δ_p``), and the solver releases their force at fixed load
+(see :mod:`partfrac.solvers.events`) and mark them broken with ``κ = +∞``. Such a strut dissipates ``½ P_t Δ_p`` plus the work done
+on it while its force is released, which is more than ``G_f A``; the run counts them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class Branch(IntEnum):
+    """Linear pieces of the strut law. A strut's branch follows from ``(Δ, κ)`` and a side."""
+
+    ELASTIC = 0  #: virgin, Δ ≤ Δ_p: P = S Δ
+    SOFTENING = 1  #: on the envelope, κ = Δ: P = P_t + k_s (Δ − Δ_p)
+    UNLOADING = 2  #: damaged, below the envelope, carrying tension
+    OPEN = 3  #: damaged, open crack, no force
+    CLOSED = 4  #: damaged, in compression: P = S Δ
+
+
+UNLOADING_RULES = ("parallel", "secant")
+
+
+@dataclass(frozen=True)
+class Matrix:
+    """Material of the matrix layer and the particles.
+
+    Parameters
+    ----------
+    G_f
+        Fracture energy of the interparticle layer, N/mm (paper: 0.024 N/mm = 24 N/m).
+    f_t
+        Tensile strength of the matrix, MPa (paper: 3 MPa).
+    E_m
+        Young's modulus of the matrix, MPa (paper: 30 000 MPa).
+    E_a
+        Young's modulus of the aggregate particles, MPa (paper: 6 E_m = 180 000 MPa).
+    unloading
+        ``"parallel"`` (the paper: unloading parallel to the initial tangent) or ``"secant"``.
+    """
+
+    G_f: float = 0.024
+    f_t: float = 3.0
+    E_m: float = 30000.0
+    E_a: float = 180000.0
+    unloading: str = "parallel"
+
+    def __post_init__(self) -> None:
+        for name in ("G_f", "f_t", "E_m", "E_a"):
+            value = getattr(self, name)
+            unit = "N/mm" if name == "G_f" else "MPa"
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"{name}: expected a positive finite number in {unit}, got {value!r}"
+                )
+        if self.unloading not in UNLOADING_RULES:
+            raise ValueError(
+                f"unloading: expected one of {', '.join(UNLOADING_RULES)}, got {self.unloading!r}"
+            )
+
+    @property
+    def eps_p(self) -> float:
+        """Matrix strain at peak stress, f_t / E_m (dimensionless)."""
+        return self.f_t / self.E_m
+
+
+def series_stiffness(
+    L_i: FloatArray, L_j: FloatArray, L_m: FloatArray, A: FloatArray, E_a: float, E_m: float
+) -> tuple[FloatArray, FloatArray]:
+    """Eqs. 1–3: ``(S, S_a)``, the strut stiffness and its particles' series stiffness, N/mm.
+
+    ``L_i, L_j, L_m`` are segment lengths in mm, ``A`` the cross-section in mm², moduli in MPa.
+    """
+    S_a = 1.0 / (L_i / (E_a * A) + L_j / (E_a * A))
+    S_m = E_m * A / L_m
+    S = 1.0 / (1.0 / S_a + 1.0 / S_m)
+    return S, S_a
+
+
+@dataclass(frozen=True)
+class StrutLaw:
+    """The force–elongation law of ``m`` struts (arrays of length m).
+
+    Build it with :meth:`from_segments`. Forces in N, elongations in mm, stiffnesses in N/mm,
+    energies in N·mm.
+    """
+
+    S: FloatArray
+    S_a: FloatArray
+    L_m: FloatArray
+    A: FloatArray
+    P_t: FloatArray
+    d_p: FloatArray
+    d_f: FloatArray
+    k_s: FloatArray
+    snapback: NDArray[np.bool_]
+    G_f: float
+    secant: bool
+
+    @classmethod
+    def from_segments(
+        cls,
+        L_i: FloatArray,
+        L_j: FloatArray,
+        L_m: FloatArray,
+        A: FloatArray,
+        material: Matrix,
+    ) -> StrutLaw:
+        """The law of struts with particle segments ``L_i, L_j`` and matrix ``L_m`` (mm),
+        cross-section ``A`` (mm², thickness included in 2D)."""
+        L_i, L_j, L_m, A = (np.asarray(a, dtype=np.float64) for a in (L_i, L_j, L_m, A))
+        if np.any(L_m <= 0):
+            bad = np.flatnonzero(L_m <= 0)[:10]
+            raise ValueError(
+                f"L_m: expected positive matrix segment lengths in mm, struts {bad.tolist()}"
+            )
+        S, S_a = series_stiffness(L_i, L_j, L_m, A, material.E_a, material.E_m)
+        P_t = A * material.f_t
+        d_p = P_t / S
+        d_f_full = np.full_like(S, 2.0 * material.G_f / material.f_t)
+        snapback = d_f_full <= d_p
+        d_f = np.where(snapback, d_p, d_f_full)
+        with np.errstate(divide="ignore"):
+            k_s = np.where(snapback, 0.0, -P_t / (d_f - d_p))
+        return cls(
+            S=S,
+            S_a=S_a,
+            L_m=L_m,
+            A=A,
+            P_t=P_t,
+            d_p=d_p,
+            d_f=d_f,
+            k_s=k_s,
+            snapback=snapback,
+            G_f=material.G_f,
+            secant=material.unloading == "secant",
+        )
+
+    @property
+    def n_struts(self) -> int:
+        return int(self.S.shape[0])
+
+    @property
+    def n_snapback(self) -> int:
+        """Number of struts whose own law would snap back (made brittle, see module doc)."""
+        return int(np.count_nonzero(self.snapback))
+
+    @cached_property
+    def fracture_energy(self) -> FloatArray:
+        """Energy a strut dissipates when broken along its envelope, ``½ P_t Δ_f`` (= G_f A), N·mm."""
+        return 0.5 * self.P_t * self.d_f
+
+    # ------------------------------------------------------------------ envelope and history
+    def initial_kappa(self) -> FloatArray:
+        """History variable of virgin struts: ``κ = Δ_p``."""
+        return self.d_p.copy()
+
+    def envelope(self, kappa: FloatArray) -> FloatArray:
+        """Force on the envelope at ``κ ≥ Δ_p``, N."""
+        with np.errstate(invalid="ignore"):
+            soft = self.P_t + self.k_s * (kappa - self.d_p)
+        return np.where(kappa >= self.d_f, 0.0, np.maximum(soft, 0.0))
+
+    def damaged(self, kappa: FloatArray) -> NDArray[np.bool_]:
+        return kappa > self.d_p
+
+    def delta_pl(self, kappa: FloatArray) -> FloatArray:
+        """Elongation at which the unloading line reaches zero force (parallel rule), mm."""
+        if self.secant:
+            return np.zeros_like(kappa)
+        return np.where(self.damaged(kappa), kappa - self.envelope(kappa) / self.S, 0.0)
+
+    def update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
+        """History after reaching ``Δ``: ``κ ← max(κ, Δ)`` (capped at Δ_f)."""
+        return np.minimum(np.maximum(kappa, delta), np.maximum(self.d_f, kappa))
+
+    # ------------------------------------------------------------------ the law itself
+    def force(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
+        """Strut force ``P(Δ; κ)`` in N for elongations ``Δ`` (mm) and history ``κ`` (mm).
+
+        ``κ`` must already include ``Δ`` (see :meth:`update_kappa`).
+        """
+        delta = np.asarray(delta, dtype=np.float64)
+        P_env = self.envelope(kappa)
+        elastic = self.S * delta
+        if self.secant:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                below = np.where(kappa > 0, P_env / kappa, 0.0) * delta
+        else:
+            below = np.maximum(self.S * (delta - self.delta_pl(kappa)), 0.0)
+        on_env = np.where(delta >= kappa, P_env, below)
+        damaged = self.damaged(kappa)
+        return np.where(delta <= 0.0, elastic, np.where(damaged, on_env, elastic))
+
+    def branch(
+        self, delta: FloatArray, kappa: FloatArray, side: NDArray[np.int8] | int = 1
+    ) -> NDArray[np.int8]:
+        """The branch a strut is on just to the ``side`` (+1 right, −1 left) of ``Δ``.
+
+        ``side`` decides only at the kinks: ``Δ_p``/``κ`` (elastic or unloading vs softening),
+        ``Δ_pl`` (open vs unloading), 0 (closed vs open/unloading).
+        """
+        side = np.broadcast_to(np.asarray(side), delta.shape)
+        right = side > 0
+        damaged = self.damaged(kappa)
+        broken = kappa >= self.d_f
+        d_pl = self.delta_pl(kappa)
+        out = np.full(delta.shape, Branch.ELASTIC, dtype=np.int8)
+        # virgin: elastic left of Δ_p (and at it going left), softening right of it
+        at_or_past_peak = np.where(right, delta >= kappa, delta > kappa)
+        virgin_soft = ~damaged & at_or_past_peak & ~self.snapback
+        out[virgin_soft] = Branch.SOFTENING
+        # damaged
+        neg = np.where(right, delta < 0.0, delta <= 0.0)
+        on_env = at_or_past_peak & ~broken
+        if self.secant:
+            open_ = np.zeros_like(neg)
+        else:
+            open_ = np.where(right, delta < d_pl, delta <= d_pl)
+        d = damaged
+        out[d & ~neg] = Branch.UNLOADING
+        out[d & ~neg & (open_ | broken)] = Branch.OPEN
+        out[d & ~neg & on_env & ~self.snapback] = Branch.SOFTENING
+        out[d & neg] = Branch.CLOSED
+        return out
+
+    def tangent(self, branch: NDArray[np.int8], kappa: FloatArray) -> FloatArray:
+        """Tangent stiffness of each strut on ``branch``, N/mm (negative when softening)."""
+        k = self.S.copy()
+        k[branch == Branch.SOFTENING] = self.k_s[branch == Branch.SOFTENING]
+        k[branch == Branch.OPEN] = 0.0
+        if self.secant:
+            unl = branch == Branch.UNLOADING
+            k[unl] = self.envelope(kappa[unl]) / kappa[unl]
+        return k
+
+    def bounds(self, branch: NDArray[np.int8], kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(lo, hi)``: the elongations (mm) between which a strut stays on ``branch``."""
+        m = branch.shape[0]
+        lo = np.full(m, -np.inf)
+        hi = np.full(m, np.inf)
+        d_pl = self.delta_pl(kappa)
+        broken = kappa >= self.d_f
+        el = branch == Branch.ELASTIC
+        hi[el] = kappa[el]
+        so = branch == Branch.SOFTENING
+        lo[so] = kappa[so]
+        hi[so] = self.d_f[so]
+        un = branch == Branch.UNLOADING
+        lo[un] = d_pl[un] if not self.secant else 0.0
+        hi[un] = kappa[un]
+        op = branch == Branch.OPEN
+        lo[op] = 0.0
+        hi[op] = np.where(broken[op], np.inf, d_pl[op])
+        cl = branch == Branch.CLOSED
+        hi[cl] = 0.0
+        return lo, hi
+
+    # ------------------------------------------------------------------ energies
+    def envelope_work(self, kappa: FloatArray) -> FloatArray:
+        """Work done on a strut pulled along its envelope from 0 to ``κ ≥ Δ_p``, N·mm."""
+        k = np.minimum(kappa, self.d_f)
+        P = self.envelope(k)
+        return 0.5 * self.P_t * self.d_p + 0.5 * (self.P_t + P) * (k - self.d_p)
+
+    def stored_energy(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
+        """Recoverable (elastic) energy in each strut at ``(Δ, κ)``, N·mm."""
+        P = self.force(delta, kappa)
+        if self.secant:
+            return 0.5 * P * delta
+        return 0.5 * P * P / self.S
+
+    def dissipated_energy(self, kappa: FloatArray) -> FloatArray:
+        """Energy dissipated by each strut with history ``κ``, N·mm (0 for virgin struts).
+
+        Struts made brittle (snapback) dissipate ``½ P_t Δ_p`` here; the work done on them while
+        their force is released is added by the solver.
+        """
+        P = self.envelope(kappa)
+        if self.secant:
+            rec = 0.5 * P * np.minimum(kappa, self.d_f)
+        else:
+            rec = 0.5 * P * P / self.S
+        return np.where(self.damaged(kappa), self.envelope_work(kappa) - rec, 0.0)
+
+    def matrix_strain(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
+        """Mean strain of the matrix layer (Eq. 9, with the sign of Eq. 8): ``(Δ − P/S_a) / L_m``."""
+        return (delta - self.force(delta, kappa) / self.S_a) / self.L_m

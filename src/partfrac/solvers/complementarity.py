@@ -1,0 +1,183 @@
+"""The small complementarity problem of an increment: which struts at a kink load, which unload.
+
+At a kink a strut has a stiff tangent (the *base*: unloading, reloading, closing) and a soft
+one (softening, opening) that applies only if it moves to the soft side. With every kink strut
+on its base tangent (factor ``K_b``) and ``Z = K_b⁻¹ B_Kᵀ``, the increment is
+
+    du = s du₀ + Z Σ z,        z ≥ 0,   y = M z + q ≥ 0,   zᵀ y = 0,
+
+with ``M = C⁻¹ − Σ G Σ`` (``C`` the tangent drops, ``Σ`` the soft sides, ``G = B_K Z``) and
+``q = −s Σ r₀`` (``r₀`` the kink struts' rates on the base tangents). ``z_e > 0`` means strut e
+is on its soft side; ``y_e > 0`` that it stays on its base side. The increment is stable
+(the tangent ``K_b − B_Aᵀ C_A B_A`` positive definite) iff ``M_AA`` is (Haynsworth inertia).
+
+:func:`solve_stable` finds a stable solution by a primal active-set method on
+``min ½ zᵀ M z + qᵀ z, z ≥ 0`` that keeps ``M_AA`` positive definite; :func:`enumerate_all`
+is the slow, obvious oracle (every subset) for the tests.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LCPSolution:
+    z: FloatArray
+    active: NDArray[np.bool_]
+    status: str  # "ok", "unstable" (no positive-definite face), "max_iter"
+
+
+def _chol_solve(M: FloatArray, b: FloatArray) -> FloatArray | None:
+    try:
+        L = np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        return None
+    y = np.linalg.solve(L, b)
+    return np.linalg.solve(L.T, y)
+
+
+def solve_stable(
+    M: FloatArray, q: FloatArray, *, tol: float = 1e-12, max_iter: int | None = None
+) -> LCPSolution:
+    """A solution of ``z ≥ 0, Mz + q ≥ 0, zᵀ(Mz + q) = 0`` with ``M_AA`` positive definite.
+
+    ``tol`` is relative to the largest |q|. Returns status ``"unstable"`` when the active set
+    that the complementarity demands cannot be made positive definite (the increment has no
+    stable solution: a snapback or an unstable bifurcation under this control).
+    """
+    n = q.shape[0]
+    z = np.zeros(n)
+    active = np.zeros(n, dtype=bool)
+    if n == 0:
+        return LCPSolution(z, active, "ok")
+    scale = max(float(np.abs(q).max()), 1e-300)
+    ztol = tol * scale
+    max_iter = 20 * n + 20 if max_iter is None else max_iter
+    for _ in range(max_iter):
+        y = M @ z + q
+        cand = np.flatnonzero(~active & (y < -ztol))
+        if cand.size == 0:
+            return LCPSolution(np.where(active, z, 0.0), active, "ok")
+        j = int(cand[np.argmin(y[cand])])
+        active[j] = True
+        # move to the minimiser on the face, dropping blocking constraints on the way
+        for _inner in range(n + 1):
+            A = np.flatnonzero(active)
+            zA = _chol_solve(M[np.ix_(A, A)], -q[A])
+            if zA is None:
+                return LCPSolution(z, active, "unstable")
+            if np.all(zA >= -ztol):
+                z = np.zeros(n)
+                z[A] = np.maximum(zA, 0.0)
+                break
+            # ratio test: walk from the feasible z towards the face minimiser until a
+            # component reaches zero, and drop it from the active set
+            cur = z[A]
+            d = zA - cur
+            dec = d < 0
+            ratios = np.where(dec, cur / np.where(dec, -d, 1.0), np.inf)
+            k = int(np.argmin(ratios))
+            alpha = float(min(max(ratios[k], 0.0), 1.0))
+            z = np.zeros(n)
+            z[A] = np.maximum(cur + alpha * d, 0.0)
+            active[A[k]] = False
+            z[A[k]] = 0.0
+    return LCPSolution(z, active, "max_iter")
+
+
+def enumerate_all(
+    M: FloatArray, q: FloatArray, *, tol: float = 1e-10
+) -> list[tuple[FloatArray, bool]]:
+    """Every solution of the LCP, by trying every active set (oracle; n ≤ ~12).
+
+    Returns ``(z, stable)`` pairs, ``stable`` meaning ``M_AA`` positive definite.
+    """
+    n = q.shape[0]
+    out: list[tuple[FloatArray, bool]] = []
+    scale = max(float(np.abs(q).max()), 1e-300) if n else 1.0
+    for mask in itertools.product([False, True], repeat=n):
+        A = np.flatnonzero(mask)
+        z = np.zeros(n)
+        if A.size:
+            try:
+                z[A] = np.linalg.solve(M[np.ix_(A, A)], -q[A])
+            except np.linalg.LinAlgError:
+                continue
+        y = M @ z + q
+        if np.all(z >= -tol * scale) and np.all(y[~np.array(mask, dtype=bool)] >= -tol * scale):
+            stable = A.size == 0 or bool(np.all(np.linalg.eigvalsh(M[np.ix_(A, A)]) > 0))
+            out.append((z, stable))
+    return out
+
+
+def _polish(
+    M: FloatArray, q: FloatArray, active: NDArray[np.bool_], tol: float
+) -> LCPSolution | None:
+    """The exact solution on the face ``active`` if it is a stable LCP solution, else None."""
+    n = q.shape[0]
+    A = np.flatnonzero(active)
+    z = np.zeros(n)
+    if A.size:
+        zA = _chol_solve(M[np.ix_(A, A)], -q[A])
+        if zA is None:
+            return None
+        z[A] = zA
+    scale = max(float(np.abs(q).max()), 1e-300)
+    y = M @ z + q
+    if np.all(z >= -tol * scale) and np.all(y[~active] >= -tol * scale):
+        return LCPSolution(np.maximum(z, 0.0), active.copy(), "ok")
+    return None
+
+
+def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSolution:
+    """A local minimiser of ``½ zᵀMz + qᵀz`` on ``z ≥ 0`` by L-BFGS-B, polished on its face.
+
+    Finds stable solutions that the greedy active-set order misses; an unbounded descent (no
+    stable solution) gives status ``"unstable"``.
+    """
+    from scipy.optimize import minimize
+
+    n = q.shape[0]
+    d = np.sqrt(np.abs(np.diag(M)))
+    d = np.where(d > 0, d, 1.0)
+    Ms = M / np.outer(d, d)
+    qs = q / d
+    res = minimize(
+        lambda z: (0.5 * z @ Ms @ z + qs @ z, Ms @ z + qs),
+        np.zeros(n),
+        jac=True,
+        bounds=[(0.0, None)] * n,
+        method="L-BFGS-B",
+        options={"maxiter": 50 * n + 200, "ftol": 1e-16, "gtol": 1e-12},
+    )
+    zs = res.x
+    if not np.all(np.isfinite(zs)):
+        return LCPSolution(np.zeros(n), np.zeros(n, dtype=bool), "unstable")
+    zmax = float(zs.max()) if n else 0.0
+    for thr in (1e-9, 1e-7, 1e-5):
+        sol = _polish(M, q, zs > thr * max(zmax, 1e-300), tol)
+        if sol is not None:
+            return sol
+    return LCPSolution(zs / d, zs > 0, "unstable")
+
+
+def solve(M: FloatArray, q: FloatArray, *, enumerate_up_to: int = 10) -> LCPSolution:
+    """A stable solution: greedy active set, then descent, then (small problems) every subset."""
+    sol = solve_stable(M, q)
+    if sol.status == "ok":
+        return sol
+    sol2 = solve_descent(M, q)
+    if sol2.status == "ok" or q.shape[0] > enumerate_up_to:
+        return sol2
+    stable = [z for z, st in enumerate_all(M, q) if st]
+    if not stable:
+        return sol2
+    best = min(stable, key=lambda z: float(0.5 * z @ M @ z + q @ z))
+    return LCPSolution(best, best > 0, "ok")

@@ -1,0 +1,570 @@
+"""Event-driven quasi-static solution of the strut network (SPEC §5).
+
+The strut law is piecewise linear, so between two *events* (a strut reaching the end of the
+linear branch it is on) the whole response is linear in the control. The driver therefore
+advances piece by piece: at the current equilibrium it finds the tangent of every strut,
+solves the tangent system once for the response to a unit increment of the control, and moves
+exactly to the next event (or to a step limit, or to the stopping load). Each step is a Newton
+step on a linear problem: it converges in one solve, and a correction with the same factor
+brings the residual below the tolerance. External work ``∫ P du`` is then integrated exactly
+by the trapezoidal rule, so the energy balance holds to the solver tolerance.
+
+Loading or unloading. A strut at a kink (on the envelope, at its peak, at the closing point of
+its crack) has two tangents. The driver guesses one side for each, solves, and flips those
+whose computed elongation rate contradicts the guess, until consistent. The increment must
+also be stable under the control: the free tangent stiffness positive definite (no negative
+pivot). A consistent assignment with negative pivots is an unstable branch (e.g. two struts
+in series both softening): the softening struts least far along their envelope are made to
+unload instead until it is stable.
+
+Snapback. When no stable increment with increasing control exists, the equilibrium path turns
+back (the specimen releases more elastic energy than the crack can absorb). The driver then
+follows the path with the control *decreasing* (one negative pivot, softening struts loading)
+until the control comes back to where the path turned, and goes on from there. Those steps are
+recorded with ``snapping = 1``: under a real displacement-controlled machine the load would
+drop at fixed u and the energy in the loop (``snap_energy``) would be lost dynamically.
+
+Snapback struts (whose own law snaps back, see :mod:`partfrac.material.law`) are brittle:
+when one reaches its strength its force is released at fixed control, as a pair of external
+forces decreasing to zero, event by event; the work done on it is counted as dissipation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from partfrac.loading.problem import Problem
+from partfrac.material.law import Branch
+from partfrac.results.history import History, Snapshot, StrutState
+from partfrac.solvers import complementarity
+from partfrac.solvers.linear import Factor, factorize
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the displacement-controlled event-driven driver.
+
+    Parameters
+    ----------
+    stop_fraction
+        Stop after the peak once the load has fallen to this fraction of it, in (0, 1).
+    max_displacement
+        Stop when the control reaches this displacement, mm (None: no limit).
+    max_step
+        Largest control increment of one step, mm (None: steps end only at events).
+    tol
+        Relative equilibrium residual accepted at the end of a step (residual norm over the
+        larger of the load and the strongest strut's strength).
+    max_steps
+        Give up after this many steps (status ``max_steps``).
+    snapshot_limit
+        Field snapshots kept (evenly thinned), besides the peak and the last step.
+    allow_snapback
+        Follow the path through snapbacks (see module doc); if false, stop there.
+    """
+
+    stop_fraction: float = 0.1
+    max_displacement: float | None = None
+    max_step: float | None = None
+    tol: float = 1e-10
+    max_steps: int = 200_000
+    snapshot_limit: int = 200
+    allow_snapback: bool = True
+    max_flips: int = 64
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.stop_fraction < 1.0):
+            raise ValueError(
+                f"stop_fraction: expected a fraction in (0, 1), got {self.stop_fraction!r}"
+            )
+        if self.max_displacement is not None and not (self.max_displacement > 0):
+            raise ValueError(
+                f"max_displacement: expected a positive displacement in mm or None, got {self.max_displacement!r}"
+            )
+        if self.max_step is not None and not (self.max_step > 0):
+            raise ValueError(
+                f"max_step: expected a positive increment in mm or None, got {self.max_step!r}"
+            )
+        if not (0.0 < self.tol < 1e-2):
+            raise ValueError(f"tol: expected a relative tolerance in (0, 1e-2), got {self.tol!r}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps: expected a positive count, got {self.max_steps!r}")
+
+
+@dataclass
+class RunOutcome:
+    """What a driver returns: the history, the final fields and how it ended."""
+
+    history: History
+    status: str
+    message: str
+    u: FloatArray
+    kappa: FloatArray
+    extra_dissipation: FloatArray
+    n_factorizations: int
+    n_solves: int
+    n_releases: int
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class _Increment:
+    sign: int
+    v: FloatArray  # full DOF rates per unit parameter, sign applied
+    rates: FloatArray  # strut elongation rates, sign applied
+    branch: NDArray[np.int8]
+    k: FloatArray
+    factor: Factor
+    side: NDArray[np.int8]
+    kinks: IntArray
+    active: NDArray[np.bool_]
+    Z: FloatArray
+    sig: FloatArray
+    M: FloatArray
+
+
+class EventDriver:
+    """Displacement control, event by event. ``EventDriver(problem, options).run()``."""
+
+    def __init__(self, problem: Problem, options: SolverOptions | None = None) -> None:
+        self.problem = problem
+        self.options = SolverOptions() if options is None else options
+        law = problem.law
+        self.law = law
+        B = problem.network.B.tocsr()
+        self.B = B
+        self.free = problem.free
+        self.Bf = B[:, self.free].tocsc().tocsr()
+        Bc = B[:, problem.prescribed]
+        self.bc = np.asarray(Bc @ problem.pattern).ravel()  # strut rates per unit control
+        self.BfT = self.Bf.T.tocsr()
+        diag0 = np.asarray(self.BfT.multiply(self.BfT) @ law.S).ravel()
+        self.ghost = 1e-12 * diag0  # keeps detached particles from making K singular
+        self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
+        self.P_scale = float(law.P_t.max()) if law.n_struts else 1.0
+        self.n_factorizations = 0
+        self.n_solves = 0
+
+    # ------------------------------------------------------------------ pieces
+    def _kinks(self, delta: FloatArray, kappa: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
+        law = self.law
+        broken = kappa >= law.d_f
+        damaged = law.damaged(kappa)
+        cands = [np.where(broken, np.inf, kappa)]
+        if not law.secant:
+            cands.append(np.where(damaged & ~broken, law.delta_pl(kappa), np.inf))
+        cands.append(np.where(damaged, 0.0, np.inf))
+        C = np.stack(cands)
+        dist = np.abs(C - delta[None, :])
+        which = np.argmin(dist, axis=0)
+        d = dist[which, np.arange(delta.size)]
+        kv = C[which, np.arange(delta.size)]
+        return d <= 2.0 * self.eta, kv
+
+    def _assemble(self, k: FloatArray) -> sp.csc_matrix:
+        Kff = self.BfT @ sp.diags(k) @ self.Bf
+        return (Kff + sp.diags(self.ghost)).tocsc()
+
+    def _solve_base(self, F: Factor, k: FloatArray, rhs: FloatArray) -> FloatArray:
+        """Solve with the factor of the regularised matrix, refined once against the true one."""
+        x = F.solve(rhs)
+        x += F.solve(
+            rhs - self.BfT @ (k[:, None] * (self.Bf @ x))
+            if rhs.ndim == 2
+            else rhs - self.BfT @ (k * (self.Bf @ x))
+        )
+        self.n_solves += 2 * (rhs.shape[1] if rhs.ndim == 2 else 1)
+        return x
+
+    def _update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
+        """History update, with a strut that ended a step within the kink tolerance of its
+        full opening counted as broken (it reached the event that ended the step)."""
+        new = self.law.update_kappa(delta, kappa)
+        d_f = self.law.d_f
+        return np.where((new < d_f) & (new >= d_f - 2.0 * self.eta), d_f, new)
+
+    def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
+        """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
+        drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``)."""
+        x = inc.factor.solve(rhs)
+        self.n_solves += 1
+        if inc.active.any():
+            ZA = inc.Z[:, inc.active] * inc.sig[inc.active]
+            MAA = inc.M[np.ix_(inc.active, inc.active)]
+            x = x + ZA @ np.linalg.solve(MAA, ZA.T @ rhs)
+        return x
+
+    def _increment(
+        self,
+        delta: FloatArray,
+        kappa: FloatArray,
+        flag: NDArray[np.bool_],
+        kv: FloatArray,
+        drive_control: bool,
+        f_drive: FloatArray,
+        allow_snap: bool,
+        prev_active: NDArray[np.bool_],
+    ) -> _Increment | None:
+        """The response per unit increment of the drive, with a consistent loading/unloading
+        choice at every kink (see :mod:`partfrac.solvers.complementarity`)."""
+        law = self.law
+        eta = self.eta
+        br_p = law.branch(np.where(flag, kv + eta, delta), kappa)
+        br_m = law.branch(np.where(flag, kv - eta, delta), kappa)
+        k_p = law.tangent(br_p, kappa)
+        k_m = law.tangent(br_m, kappa)
+        base_plus = k_p >= k_m
+        k_base = np.where(base_plus, k_p, k_m)
+        soft_side = np.where(base_plus, -1, 1).astype(np.int8)
+        c = np.abs(k_p - k_m)
+        kinks = np.flatnonzero(flag & (c > 0))
+        F = factorize(self._assemble(k_base))
+        self.n_factorizations += 1
+        bc = self.bc if drive_control else np.zeros_like(self.bc)
+        v0 = self._solve_base(F, k_base, f_drive - self.BfT @ (k_base * bc))
+        r0 = self.Bf @ v0 + bc
+        q_n = kinks.size
+        if q_n:
+            Bk = self.Bf[kinks]
+            Z = self._solve_base(F, k_base, Bk.T.toarray())
+            G = np.asarray(Bk @ Z)
+            G = 0.5 * (G + G.T)
+            sig = soft_side[kinks].astype(np.float64)
+            M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
+        else:
+            Z = np.zeros((self.free.size, 0))
+            sig = np.zeros(0)
+            M = np.zeros((0, 0))
+
+        def build(sign: int, z: FloatArray) -> _Increment:
+            vf = sign * v0 + Z @ (sig * z)
+            r = self.Bf @ vf + sign * bc
+            side = np.where(r >= 0, 1, -1).astype(np.int8)
+            active = np.zeros(law.n_struts, dtype=bool)
+            active[kinks] = z > 0
+            on_kink = np.zeros(law.n_struts, dtype=bool)
+            on_kink[kinks] = True
+            side = np.where(active, soft_side, np.where(on_kink, -soft_side, side)).astype(np.int8)
+            branch = law.branch(np.where(flag, kv + side * eta, delta), kappa)
+            k = law.tangent(branch, kappa)
+            v = np.zeros(self.problem.n_dof)
+            v[self.free] = vf
+            v[self.problem.prescribed] = (
+                sign * self.problem.pattern * (1.0 if drive_control else 0.0)
+            )
+            return _Increment(sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M)
+
+        sol = complementarity.solve(M, -sig * r0[kinks])
+        if sol.status == "ok":
+            return build(1, sol.z)
+        if not (allow_snap and drive_control):
+            return None
+        # Snapback: keep the struts that were softening softening, and let the control run
+        # backwards (indirect control of their opening: sum z = 1 per unit parameter).
+        A = prev_active[kinks].copy()
+        if not A.any():
+            A[int(np.argmin(M @ sol.z - sig * r0[kinks]))] = True
+        for _ in range(q_n + 1):
+            idx = np.flatnonzero(A)
+            try:
+                x = np.linalg.solve(M[np.ix_(idx, idx)], sig[idx] * r0[kinks][idx])
+            except np.linalg.LinAlgError:
+                return None
+            lam_rate = float(x.sum())
+            if lam_rate == 0.0:
+                return None
+            sign = 1 if lam_rate > 0 else -1
+            z = np.zeros(q_n)
+            z[idx] = sign * x
+            if np.any(z[idx] < 0):
+                A[idx[np.argmin(z[idx])]] = False
+                if not A.any():
+                    return None
+                continue
+            y = M @ z - sign * sig * r0[kinks]
+            viol = ~A & (y < -1e-12 * max(float(np.abs(y).max()), 1e-300))
+            if viol.any():
+                A[int(np.flatnonzero(viol)[np.argmin(y[viol])])] = True
+                continue
+            if sign > 0:
+                return None  # would have been found as a stable forward increment
+            return build(-1, z)
+        return None
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> RunOutcome:  # noqa: C901 - one loop, kept in one place on purpose
+        prob, law, opt = self.problem, self.law, self.options
+        m = law.n_struts
+        u = np.zeros(prob.n_dof)
+        kappa = law.initial_kappa()
+        extra = np.zeros(m)  # work done on released (brittle) struts, N·mm
+        F_ext = np.zeros(m)  # remaining force of struts being released, N
+        F_start = np.zeros(m)
+        lam = 0.0
+        W = 0.0
+        W_dc = 0.0  # work a displacement-controlled machine would do (vertical drops at snaps)
+        lam_max = 0.0
+        P_peak, u_peak, step_peak = 0.0, 0.0, 0
+        rate_sign = np.ones(m, dtype=np.int8)
+        prev_active = np.zeros(m, dtype=bool)
+        states = np.zeros(m, dtype=np.int8)
+        hist = History(n_struts=m)
+        n_releases = 0
+        snapping = False
+        status, message = "running", ""
+
+        P_strut = law.force(B_u := self.B @ u, kappa)
+        snaps = _SnapshotKeeper(opt.snapshot_limit)
+
+        def record(delta: FloatArray, P: FloatArray, load: float, res: float, n_ev: int) -> int:
+            E = float(law.stored_energy(delta, kappa).sum())
+            D = float(law.dissipated_energy(kappa).sum() + extra.sum())
+            err = (W - E - D) / max(abs(W), 1e-300) if W > 0 else 0.0
+            step = hist.append(
+                u=lam,
+                P=load,
+                external_work=W,
+                elastic_energy=E,
+                dissipated_energy=D,
+                snap_energy=W_dc - W,
+                energy_balance_error=err,
+                residual=res,
+                n_events=n_ev,
+                n_factorizations=self.n_factorizations,
+                n_solves=self.n_solves,
+                n_elastic=int(np.count_nonzero(states == StrutState.ELASTIC)),
+                n_softening=int(np.count_nonzero(states == StrutState.SOFTENING)),
+                n_unloading=int(np.count_nonzero(states == StrutState.UNLOADING)),
+                n_open=int(np.count_nonzero(states == StrutState.OPEN)),
+                snapping=1.0 if snapping else 0.0,
+            )
+            return step
+
+        def snapshot(step: int, delta: FloatArray, P: FloatArray) -> Snapshot:
+            return Snapshot(
+                step=step,
+                u=u.reshape(-1, prob.network.dim).copy(),
+                delta=delta.copy(),
+                kappa=kappa.copy(),
+                force=P.copy(),
+                state=states.copy(),
+            )
+
+        delta = B_u
+        step0 = record(delta, P_strut, 0.0, 0.0, 0)
+        snaps.offer(step0, lambda: snapshot(step0, delta, P_strut))
+        zero_pieces = 0
+        while True:
+            if hist.n_steps > opt.max_steps:
+                status, message = "max_steps", f"stopped after {opt.max_steps} steps"
+                break
+            # brittle (snapback) struts that reached their strength: start releasing them
+            hit = (
+                law.snapback
+                & ~law.damaged(kappa)
+                & (delta >= law.d_p - 2.0 * self.eta)
+                & (rate_sign > 0)
+            )
+            if hit.any():
+                F_ext[hit] = law.force(delta[hit], kappa[hit])
+                kappa[hit] = np.inf
+                n_releases += int(hit.sum())
+            releasing = F_ext > 0
+            if releasing.any():
+                F_start = np.where(releasing, F_ext, 0.0)
+                f_drive = self.BfT @ F_start
+                drive_control = False
+            else:
+                f_drive = np.zeros(self.free.size)
+                drive_control = True
+            flag, kv = self._kinks(delta, kappa)
+            inc = self._increment(
+                delta, kappa, flag, kv, drive_control, f_drive, opt.allow_snapback, prev_active
+            )
+            if inc is None:
+                status = "no_increment"
+                message = f"no consistent, stable increment at u = {lam:.6g} mm" + (
+                    "" if opt.allow_snapback else " (snapback; allow_snapback=False)"
+                )
+                break
+            if drive_control and inc.sign < 0 and not snapping:
+                snapping = True
+                lam_max = lam
+            # distance to the next event of each strut
+            lo, hi = law.bounds(inc.branch, kappa)
+            d_ref = np.where(flag, kv, delta)
+            r = inc.rates
+            rmax = float(np.abs(r).max()) if r.size else 0.0
+            ztol = 1e-10 * rmax
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tau_e = np.where(
+                    r > ztol, (hi - d_ref) / r, np.where(r < -ztol, (lo - d_ref) / r, np.inf)
+                )
+            tau_e = np.maximum(tau_e, 0.0)
+            tau = float(tau_e.min()) if m else np.inf
+            P0 = prob.load(self.B.T @ (P_strut + F_ext))
+            dP = float(self.bc @ (inc.k * r))  # load rate per unit parameter
+            if drive_control:
+                limits = [tau]
+                if opt.max_step is not None:
+                    limits.append(opt.max_step)
+                if opt.max_displacement is not None and inc.sign > 0:
+                    limits.append(max(opt.max_displacement - lam, 0.0))
+                if snapping and inc.sign > 0:
+                    limits.append(max(lam_max - lam, 0.0))
+                past_peak = P_peak > 0 and lam > u_peak
+                target = opt.stop_fraction * P_peak
+                if past_peak and dP < 0 and P0 > target:
+                    limits.append((target - P0) / dP)
+                tau = min(limits)
+            else:
+                tau = min(tau, 1.0 - 0.0)  # the release parameter runs from 0 to 1 per phase
+            if not np.isfinite(tau):
+                status, message = "linear", "no further event: the response is linear from here on"
+                break
+            n_ev = int(np.count_nonzero(tau_e <= tau * (1 + 1e-9) + 1e-300))
+            # advance
+            u_new = u + tau * inc.v
+            lam_new = lam + (tau * inc.sign if drive_control else 0.0)
+            F_new = np.where(releasing, F_ext - tau * F_start, 0.0) if not drive_control else F_ext
+            F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
+            delta_new = self.B @ u_new
+            kappa_new = self._update_kappa(delta_new, kappa)
+            P_new = law.force(delta_new, kappa_new)
+            # Newton correction with the piece's factor
+            res = 0.0
+            for _ in range(6):
+                rf = self.BfT @ (P_new + F_new)
+                load = prob.load(self.B.T @ (P_new + F_new))
+                res = float(np.linalg.norm(rf)) / max(abs(load), self.P_scale)
+                if res <= opt.tol:
+                    break
+                du = self._solve_tangent(inc, -rf)
+                u_new[self.free] += du
+                delta_new = self.B @ u_new
+                kappa_new = self._update_kappa(delta_new, kappa)
+                P_new = law.force(delta_new, kappa_new)
+            load = prob.load(self.B.T @ (P_new + F_new))
+            # energies: exact trapezoids on a linear piece
+            dlam = lam_new - lam
+            W += 0.5 * (P0 + load) * dlam
+            if not snapping:
+                W_dc += 0.5 * (P0 + load) * dlam
+            if releasing.any():
+                extra += np.where(releasing, 0.5 * (F_ext + F_new) * (delta_new - delta), 0.0)
+            zero_pieces = zero_pieces + 1 if tau == 0.0 else 0
+            if zero_pieces > 1000:
+                status, message = (
+                    "stalled",
+                    f"no progress at u = {lam:.6g} mm after 1000 empty steps",
+                )
+                break
+            u, lam, delta, kappa, P_strut, F_ext = (
+                u_new,
+                lam_new,
+                delta_new,
+                kappa_new,
+                P_new,
+                F_new,
+            )
+            prev_active = inc.branch == Branch.SOFTENING
+            moving = np.abs(r) > ztol
+            rate_sign = np.where(moving, np.sign(r).astype(np.int8), rate_sign).astype(np.int8)
+            # states (SPEC §6)
+            broken = kappa >= law.d_f
+            dam = law.damaged(kappa)
+            new_states = np.where(
+                ~dam,
+                StrutState.ELASTIC,
+                np.where(
+                    broken,
+                    StrutState.OPEN,
+                    np.where(
+                        inc.branch == Branch.SOFTENING, StrutState.SOFTENING, StrutState.UNLOADING
+                    ),
+                ),
+            ).astype(np.int8)
+            changed = np.flatnonzero(new_states != states)
+            states = new_states
+            if snapping and drive_control and inc.sign > 0 and lam >= lam_max:
+                snapping = False
+                W_dc = max(W_dc, W)  # the loop's energy stays in snap_energy
+            step = record(delta, P_strut, load, res, n_ev)
+            hist.add_state_changes(step, changed, states[changed])
+            if load > P_peak:
+                P_peak, u_peak, step_peak = load, lam, step
+                snaps.set_peak(snapshot(step, delta, P_strut))
+            snaps.offer(step, lambda s=step: snapshot(s, delta, P_strut))
+            if (
+                drive_control
+                and P_peak > 0
+                and lam > u_peak
+                and load <= opt.stop_fraction * P_peak * (1 + 1e-9)
+            ):
+                status, message = "completed", f"load fell to {opt.stop_fraction:g} of the peak"
+                break
+            if (
+                opt.max_displacement is not None
+                and lam >= opt.max_displacement * (1 - 1e-12)
+                and not snapping
+            ):
+                status, message = "completed", f"reached u = {opt.max_displacement:g} mm"
+                break
+            if m and np.all(kappa >= law.d_f) and drive_control:
+                status, message = "completed", "every strut is broken"
+                break
+        last = hist.n_steps - 1
+        snaps.set_last(snapshot(last, delta, P_strut))
+        hist.snapshots = snaps.collect()
+        return RunOutcome(
+            history=hist,
+            status=status,
+            message=message,
+            u=u,
+            kappa=kappa,
+            extra_dissipation=extra,
+            n_factorizations=self.n_factorizations,
+            n_solves=self.n_solves,
+            n_releases=n_releases,
+            stats={"peak_load": P_peak, "u_at_peak": u_peak, "step_at_peak": float(step_peak)},
+        )
+
+
+class _SnapshotKeeper:
+    """Keeps at most ``limit`` evenly spaced snapshots (doubling the stride when full), plus the
+    peak and the last step. Snapshots are built lazily, only when kept."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = max(int(limit), 2)
+        self.stride = 1
+        self.kept: dict[int, Snapshot] = {}
+        self.peak: Snapshot | None = None
+        self.last: Snapshot | None = None
+
+    def offer(self, step: int, make: object) -> None:
+        if step % self.stride:
+            return
+        self.kept[step] = make()  # type: ignore[operator]
+        if len(self.kept) > self.limit:
+            self.stride *= 2
+            self.kept = {s: v for s, v in self.kept.items() if s % self.stride == 0}
+
+    def set_peak(self, snap: Snapshot) -> None:
+        self.peak = snap
+
+    def set_last(self, snap: Snapshot) -> None:
+        self.last = snap
+
+    def collect(self) -> list[Snapshot]:
+        out = dict(self.kept)
+        for extra in (self.peak, self.last):
+            if extra is not None:
+                out[extra.step] = extra
+        return [out[s] for s in sorted(out)]
