@@ -88,7 +88,8 @@ class Particles:
         bad = np.flatnonzero(r <= 0)
         if bad.size:
             raise ValueError(
-                f"radii: expected positive radii in mm, got {r[bad[:10]].tolist()} at rows {bad[:10].tolist()}"
+                f"radii: expected positive radii in mm, got {r[bad[:10]].tolist()} "
+                f"at rows {bad[:10].tolist()}"
             )
         c.setflags(write=False)
         r.setflags(write=False)

@@ -1,4 +1,4 @@
-"""The strut law on arrays: the matrix layer's triangular softening in series with elastic particles.
+"""The strut law on arrays: triangular softening of the matrix layer, elastic particles in series.
 
 Every function here works on whole arrays of struts at once; nothing imports the network.
 
@@ -24,7 +24,8 @@ Snapback struts (``Δ_f ≤ Δ_p``: small ``G_f`` or long, compliant struts; thi
 matrix-level condition ``ε_f ≤ ε_p`` of the paper) cannot soften stably under any control of
 their own elongation. They are made brittle: their envelope drops from ``P_t`` to 0 at
 ``Δ_p`` (``Δ_f`` is set to ``Δ_p``), and the solver releases their force at fixed load
-(see :mod:`partfrac.solvers.events`) and mark them broken with ``κ = +∞``. Such a strut dissipates ``½ P_t Δ_p`` plus the work done
+(see :mod:`partfrac.solvers.events`) and mark them broken with ``κ = +∞``.
+Such a strut dissipates ``½ P_t Δ_p`` plus the work done
 on it while its force is released, which is more than ``G_f A``; the run counts them.
 """
 
@@ -180,7 +181,7 @@ class StrutLaw:
 
     @cached_property
     def fracture_energy(self) -> FloatArray:
-        """Energy a strut dissipates when broken along its envelope, ``½ P_t Δ_f`` (= G_f A), N·mm."""
+        """Energy dissipated when broken along the envelope, ``½ P_t Δ_f`` (= G_f A), N·mm."""
         return 0.5 * self.P_t * self.d_f
 
     # ------------------------------------------------------------------ envelope and history
@@ -317,5 +318,5 @@ class StrutLaw:
         return np.where(self.damaged(kappa), self.envelope_work(kappa) - rec, 0.0)
 
     def matrix_strain(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
-        """Mean strain of the matrix layer (Eq. 9, with the sign of Eq. 8): ``(Δ − P/S_a) / L_m``."""
+        """Mean matrix-layer strain (Eq. 9 with the sign of Eq. 8): ``(Δ − P/S_a) / L_m``."""
         return (delta - self.force(delta, kappa) / self.S_a) / self.L_m

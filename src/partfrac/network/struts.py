@@ -97,7 +97,7 @@ class Network:
 
     @cached_property
     def area(self) -> FloatArray:
-        """Cross-section A, mm²: 2 min(r_i, r_j) b in 2D (Eq. 4a), π min(r_i, r_j)² in 3D (Eq. 4b)."""
+        """Cross-section A, mm²: 2 min(r_i, r_j) b (2D, Eq. 4a), π min(r_i, r_j)² (3D, Eq. 4b)."""
         rmin = np.minimum(self.r_i, self.r_j)
         if self.dim == 2:
             return 2.0 * rmin * self.thickness

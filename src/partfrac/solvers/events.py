@@ -86,7 +86,8 @@ class SolverOptions:
             )
         if self.max_displacement is not None and not (self.max_displacement > 0):
             raise ValueError(
-                f"max_displacement: expected a positive displacement in mm or None, got {self.max_displacement!r}"
+                "max_displacement: expected a positive displacement in mm or None, "
+                f"got {self.max_displacement!r}"
             )
         if self.max_step is not None and not (self.max_step > 0):
             raise ValueError(
@@ -501,7 +502,7 @@ class EventDriver:
             if load > P_peak:
                 P_peak, u_peak, step_peak = load, lam, step
                 snaps.set_peak(snapshot(step, delta, P_strut))
-            snaps.offer(step, lambda s=step: snapshot(s, delta, P_strut))
+            snaps.offer(step, lambda s=step, d=delta, f=P_strut: snapshot(s, d, f))
             if (
                 drive_control
                 and P_peak > 0

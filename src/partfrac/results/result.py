@@ -1,0 +1,120 @@
+"""The result of a run: the history, how it ended, and the summary users and checks read."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from partfrac.loading.problem import Problem
+from partfrac.results.history import History
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class Result:
+    """A finished (or stopped) run.
+
+    Attributes
+    ----------
+    problem
+        The loaded system that was solved.
+    history
+        Steps, strut-state changes and field snapshots.
+    status
+        ``completed`` (stop rule reached), or why it stopped (``no_increment``, ``max_steps``,
+        ``linear``, ``stalled``).
+    message
+        One line saying why it stopped.
+    parameters
+        Every parameter of the run (specimen, seed, material, solver options).
+    final_u, final_kappa
+        Nodal displacements (mm, ``(n, dim)``) and strut history κ (mm) at the last step.
+    counters
+        Factorizations, solves, released brittle struts, wall time (s).
+    """
+
+    problem: Problem
+    history: History
+    status: str
+    message: str
+    parameters: dict[str, Any]
+    final_u: FloatArray
+    final_kappa: FloatArray
+    counters: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def u(self) -> FloatArray:
+        """Load-point displacement of each step, mm."""
+        return self.history.column("u")
+
+    @property
+    def P(self) -> FloatArray:
+        """Load of each step, N."""
+        return self.history.column("P")
+
+    @property
+    def peak_index(self) -> int:
+        return int(np.argmax(self.P)) if self.history.n_steps else 0
+
+    @property
+    def peak_load(self) -> float:
+        """Largest load P_u, N."""
+        return float(self.P[self.peak_index]) if self.history.n_steps else 0.0
+
+    @property
+    def u_at_peak(self) -> float:
+        return float(self.u[self.peak_index]) if self.history.n_steps else 0.0
+
+    @property
+    def sigma_N(self) -> float:
+        """Nominal strength P_u / (b d), MPa."""
+        b = float(self.parameters.get("thickness", 1.0))
+        d = float(self.parameters["depth"])
+        return self.peak_load / (b * d)
+
+    def summary(self) -> dict[str, Any]:
+        """The summary written to ``summary.json``: counts, peak, energies, status, parameters."""
+        h = self.history
+        last = h.n_steps - 1
+        law = self.problem.law
+        err = h.column("energy_balance_error")
+        return {
+            "status": self.status,
+            "message": self.message,
+            "n_particles": int(self.problem.n_particles_total),
+            "n_active_particles": int(self.problem.network.n_nodes),
+            "n_removed": int(self.problem.n_removed),
+            "n_struts": int(self.problem.network.n_struts),
+            "n_snapback_struts": int(law.n_snapback),
+            "n_steps": int(h.n_steps),
+            "peak_load": self.peak_load,
+            "u_at_peak": self.u_at_peak,
+            "sigma_N": self.sigma_N,
+            "final_u": float(h.column("u")[last]),
+            "final_load": float(h.column("P")[last]),
+            "external_work": float(h.column("external_work")[last]),
+            "elastic_energy": float(h.column("elastic_energy")[last]),
+            "dissipated_energy": float(h.column("dissipated_energy")[last]),
+            "snap_energy": float(h.column("snap_energy")[last]),
+            "energy_balance_error": float(err[last]),
+            "max_energy_balance_error": float(np.abs(err).max()) if err.size else 0.0,
+            "max_residual": float(h.column("residual").max()),
+            "n_open_struts": int(h.column("n_open")[last]),
+            "n_factorizations": int(self.counters.get("n_factorizations", 0)),
+            "n_solves": int(self.counters.get("n_solves", 0)),
+            "n_released_struts": int(self.counters.get("n_releases", 0)),
+            "wall_time_s": float(self.counters.get("wall_time", 0.0)),
+            "seed": self.parameters.get("seed"),
+            "parameters": dict(self.parameters),
+            "units": {
+                "length": "mm",
+                "force": "N",
+                "stress": "MPa",
+                "energy": "N*mm",
+                "fracture_energy": "N/mm",
+            },
+        }
