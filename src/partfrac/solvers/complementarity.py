@@ -43,8 +43,35 @@ def _chol_solve(M: FloatArray, b: FloatArray) -> FloatArray | None:
     return np.linalg.solve(L.T, y)
 
 
+def _warm_start(
+    M: FloatArray, q: FloatArray, initial: NDArray[np.bool_], ztol: float
+) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+    """A feasible face solution from a guessed active set (e.g. the previous increment's)."""
+    n = q.shape[0]
+    active = initial.copy()
+    for _ in range(n + 1):
+        A = np.flatnonzero(active)
+        if A.size == 0:
+            return np.zeros(n), active
+        zA = _chol_solve(M[np.ix_(A, A)], -q[A])
+        if zA is None:
+            return None
+        neg = zA < -ztol
+        if not neg.any():
+            z = np.zeros(n)
+            z[A] = np.maximum(zA, 0.0)
+            return z, active
+        active[A[neg]] = False
+    return None
+
+
 def solve_stable(
-    M: FloatArray, q: FloatArray, *, tol: float = 1e-12, max_iter: int | None = None
+    M: FloatArray,
+    q: FloatArray,
+    *,
+    tol: float = 1e-12,
+    max_iter: int | None = None,
+    initial: NDArray[np.bool_] | None = None,
 ) -> LCPSolution:
     """A solution of ``z ≥ 0, Mz + q ≥ 0, zᵀ(Mz + q) = 0`` with ``M_AA`` positive definite.
 
@@ -60,6 +87,10 @@ def solve_stable(
     scale = max(float(np.abs(q).max()), 1e-300)
     ztol = tol * scale
     max_iter = 20 * n + 20 if max_iter is None else max_iter
+    if initial is not None and initial.any():
+        warm = _warm_start(M, q, initial, ztol)
+        if warm is not None:
+            z, active = warm
     for _ in range(max_iter):
         y = M @ z + q
         cand = np.flatnonzero(~active & (y < -ztol))
@@ -168,9 +199,18 @@ def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSol
     return LCPSolution(zs / d, zs > 0, "unstable")
 
 
-def solve(M: FloatArray, q: FloatArray, *, enumerate_up_to: int = 10) -> LCPSolution:
-    """A stable solution: greedy active set, then descent, then (small problems) every subset."""
-    sol = solve_stable(M, q)
+def solve(
+    M: FloatArray,
+    q: FloatArray,
+    *,
+    enumerate_up_to: int = 10,
+    initial: NDArray[np.bool_] | None = None,
+) -> LCPSolution:
+    """A stable solution: greedy active set (warm-started from ``initial``, a guess of the
+    active set), then descent, then (small problems) every subset."""
+    sol = solve_stable(M, q, initial=initial)
+    if sol.status != "ok" and initial is not None:
+        sol = solve_stable(M, q)
     if sol.status == "ok":
         return sol
     sol2 = solve_descent(M, q)

@@ -34,14 +34,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
 from partfrac.results.history import History, Snapshot, StrutState
 from partfrac.solvers import complementarity
-from partfrac.solvers.linear import Factor, factorize
+from partfrac.solvers.linear import resolve_method
+from partfrac.solvers.tangent import BaseSystem, ColumnOperator, DirectTangent, LowRankTangent
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -68,6 +68,14 @@ class SolverOptions:
         Field snapshots kept (evenly thinned), besides the peak and the last step.
     allow_snapback
         Follow the path through snapbacks (see module doc); if false, stop there.
+    linear
+        ``lowrank`` (one factor reused through low-rank changes, the default) or ``direct``
+        (factor at every event: the slow reference), see :mod:`partfrac.solvers.tangent`.
+    max_rank
+        Low-rank path: refactor once this many struts differ from the factored reference.
+    factorization
+        Sparse factorization: ``auto`` (CHOLMOD when installed, else SuperLU), ``cholmod``,
+        ``superlu`` (see :mod:`partfrac.solvers.linear`).
     """
 
     stop_fraction: float = 0.1
@@ -77,7 +85,9 @@ class SolverOptions:
     max_steps: int = 200_000
     snapshot_limit: int = 200
     allow_snapback: bool = True
-    max_flips: int = 64
+    linear: str = "lowrank"
+    max_rank: int = 48
+    factorization: str = "auto"
 
     def __post_init__(self) -> None:
         if not (0.0 < self.stop_fraction < 1.0):
@@ -95,6 +105,9 @@ class SolverOptions:
             )
         if not (0.0 < self.tol < 1e-2):
             raise ValueError(f"tol: expected a relative tolerance in (0, 1e-2), got {self.tol!r}")
+        if self.linear not in ("lowrank", "direct"):
+            raise ValueError(f"linear: expected 'lowrank' or 'direct', got {self.linear!r}")
+        resolve_method(self.factorization)
         if self.max_steps < 1:
             raise ValueError(f"max_steps: expected a positive count, got {self.max_steps!r}")
 
@@ -122,11 +135,11 @@ class _Increment:
     rates: FloatArray  # strut elongation rates, sign applied
     branch: NDArray[np.int8]
     k: FloatArray
-    factor: Factor
+    factor: BaseSystem
     side: NDArray[np.int8]
     kinks: IntArray
     active: NDArray[np.bool_]
-    Z: FloatArray
+    Z: ColumnOperator
     sig: FloatArray
     M: FloatArray
 
@@ -146,12 +159,16 @@ class EventDriver:
         Bc = B[:, problem.prescribed]
         self.bc = np.asarray(Bc @ problem.pattern).ravel()  # strut rates per unit control
         self.BfT = self.Bf.T.tocsr()
-        diag0 = np.asarray(self.BfT.multiply(self.BfT) @ law.S).ravel()
-        self.ghost = 1e-12 * diag0  # keeps detached particles from making K singular
+        if self.options.linear == "direct":
+            self.tangent: DirectTangent | LowRankTangent = DirectTangent(
+                self.Bf, law.S, method=self.options.factorization
+            )
+        else:
+            self.tangent = LowRankTangent(
+                self.Bf, law.S, max_rank=self.options.max_rank, method=self.options.factorization
+            )
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
         self.P_scale = float(law.P_t.max()) if law.n_struts else 1.0
-        self.n_factorizations = 0
-        self.n_solves = 0
 
     # ------------------------------------------------------------------ pieces
     def _kinks(self, delta: FloatArray, kappa: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
@@ -169,21 +186,6 @@ class EventDriver:
         kv = C[which, np.arange(delta.size)]
         return d <= 2.0 * self.eta, kv
 
-    def _assemble(self, k: FloatArray) -> sp.csc_matrix:
-        Kff = self.BfT @ sp.diags(k) @ self.Bf
-        return (Kff + sp.diags(self.ghost)).tocsc()
-
-    def _solve_base(self, F: Factor, k: FloatArray, rhs: FloatArray) -> FloatArray:
-        """Solve with the factor of the regularised matrix, refined once against the true one."""
-        x = F.solve(rhs)
-        x += F.solve(
-            rhs - self.BfT @ (k[:, None] * (self.Bf @ x))
-            if rhs.ndim == 2
-            else rhs - self.BfT @ (k * (self.Bf @ x))
-        )
-        self.n_solves += 2 * (rhs.shape[1] if rhs.ndim == 2 else 1)
-        return x
-
     def _update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
         """History update, with a strut that ended a step within the kink tolerance of its
         full opening counted as broken (it reached the event that ended the step)."""
@@ -194,12 +196,12 @@ class EventDriver:
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
         drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``)."""
-        x = inc.factor.solve(rhs)
-        self.n_solves += 1
+        x = inc.factor.solve(rhs, refine=False)
         if inc.active.any():
-            ZA = inc.Z[:, inc.active] * inc.sig[inc.active]
+            ZA = inc.Z.columns(inc.active)
+            sA = inc.sig[inc.active]
             MAA = inc.M[np.ix_(inc.active, inc.active)]
-            x = x + ZA @ np.linalg.solve(MAA, ZA.T @ rhs)
+            x = x + ZA.dot(sA * np.linalg.solve(MAA, sA * ZA.tdot(rhs)))
         return x
 
     def _increment(
@@ -212,6 +214,7 @@ class EventDriver:
         f_drive: FloatArray,
         allow_snap: bool,
         prev_active: NDArray[np.bool_],
+        last_soft: NDArray[np.bool_],
     ) -> _Increment | None:
         """The response per unit increment of the drive, with a consistent loading/unloading
         choice at every kink (see :mod:`partfrac.solvers.complementarity`)."""
@@ -226,26 +229,25 @@ class EventDriver:
         soft_side = np.where(base_plus, -1, 1).astype(np.int8)
         c = np.abs(k_p - k_m)
         kinks = np.flatnonzero(flag & (c > 0))
-        F = factorize(self._assemble(k_base))
-        self.n_factorizations += 1
+        F = self.tangent.base(k_base)
         bc = self.bc if drive_control else np.zeros_like(self.bc)
-        v0 = self._solve_base(F, k_base, f_drive - self.BfT @ (k_base * bc))
+        # unrefined: the increment built from it is refined against the true tangent
+        v0 = F.solve(f_drive - self.BfT @ (k_base * bc), refine=False)
         r0 = self.Bf @ v0 + bc
         q_n = kinks.size
-        if q_n:
-            Bk = self.Bf[kinks]
-            Z = self._solve_base(F, k_base, Bk.T.toarray())
-            G = np.asarray(Bk @ Z)
-            G = 0.5 * (G + G.T)
-            sig = soft_side[kinks].astype(np.float64)
-            M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
-        else:
-            Z = np.zeros((self.free.size, 0))
-            sig = np.zeros(0)
-            M = np.zeros((0, 0))
+        Z, G = F.kink_columns(kinks)
+        sig = soft_side[kinks].astype(np.float64)
+        M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
 
         def build(sign: int, z: FloatArray) -> _Increment:
-            vf = sign * v0 + Z @ (sig * z)
+            vf = sign * v0 + Z.dot(sig * z)
+            # one refinement against the true tangent of the chosen sides
+            active = z > 0
+            k_t = k_base.copy()
+            k_t[kinks[active]] -= c[kinks[active]]
+            res = sign * (f_drive - self.BfT @ (k_t * bc)) - self.BfT @ (k_t * (self.Bf @ vf))
+            proto = _Increment(sign, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M)
+            vf = vf + self._solve_tangent(proto, res)
             r = self.Bf @ vf + sign * bc
             side = np.where(r >= 0, 1, -1).astype(np.int8)
             active = np.zeros(law.n_struts, dtype=bool)
@@ -262,7 +264,7 @@ class EventDriver:
             )
             return _Increment(sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M)
 
-        sol = complementarity.solve(M, -sig * r0[kinks])
+        sol = complementarity.solve(M, -sig * r0[kinks], initial=last_soft[kinks])
         if sol.status == "ok":
             return build(1, sol.z)
         if not (allow_snap and drive_control):
@@ -315,6 +317,7 @@ class EventDriver:
         P_peak, u_peak, step_peak = 0.0, 0.0, 0
         rate_sign = np.ones(m, dtype=np.int8)
         prev_active = np.zeros(m, dtype=bool)
+        last_soft = np.zeros(m, dtype=bool)
         states = np.zeros(m, dtype=np.int8)
         hist = History(n_struts=m)
         n_releases = 0
@@ -338,8 +341,8 @@ class EventDriver:
                 energy_balance_error=err,
                 residual=res,
                 n_events=n_ev,
-                n_factorizations=self.n_factorizations,
-                n_solves=self.n_solves,
+                n_factorizations=self.tangent.counters.n_factorizations,
+                n_solves=self.tangent.counters.n_solves,
                 n_elastic=int(np.count_nonzero(states == StrutState.ELASTIC)),
                 n_softening=int(np.count_nonzero(states == StrutState.SOFTENING)),
                 n_unloading=int(np.count_nonzero(states == StrutState.UNLOADING)),
@@ -387,7 +390,15 @@ class EventDriver:
                 drive_control = True
             flag, kv = self._kinks(delta, kappa)
             inc = self._increment(
-                delta, kappa, flag, kv, drive_control, f_drive, opt.allow_snapback, prev_active
+                delta,
+                kappa,
+                flag,
+                kv,
+                drive_control,
+                f_drive,
+                opt.allow_snapback,
+                prev_active,
+                last_soft,
             )
             if inc is None:
                 status = "no_increment"
@@ -476,6 +487,8 @@ class EventDriver:
                 F_new,
             )
             prev_active = inc.branch == Branch.SOFTENING
+            last_soft = np.zeros(m, dtype=bool)
+            last_soft[inc.kinks[inc.active]] = True
             moving = np.abs(r) > ztol
             rate_sign = np.where(moving, np.sign(r).astype(np.int8), rate_sign).astype(np.int8)
             # states (SPEC §6)
@@ -531,8 +544,8 @@ class EventDriver:
             u=u,
             kappa=kappa,
             extra_dissipation=extra,
-            n_factorizations=self.n_factorizations,
-            n_solves=self.n_solves,
+            n_factorizations=self.tangent.counters.n_factorizations,
+            n_solves=self.tangent.counters.n_solves,
             n_releases=n_releases,
             stats={"peak_load": P_peak, "u_at_peak": u_peak, "step_at_peak": float(step_peak)},
         )

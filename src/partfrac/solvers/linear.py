@@ -1,43 +1,103 @@
-"""Linear solvers behind one small interface: ``factorize(K) -> Factor`` with ``solve`` and inertia.
+"""Linear solvers behind one small interface: ``factorize(K, method) -> Factor`` with ``solve``.
 
-The event-driven drivers need, for each linear piece of the response, a solve with the
-symmetric tangent stiffness and its inertia (how many negative eigenvalues it has: a stable
-equilibrium under the current control has none). The default factors with SuperLU in
-symmetric mode without pivoting (``diag_pivot_thresh=0``), so the factor is ``LDLᵀ`` up to
-scaling and the signs of ``U``'s diagonal give the inertia (Sylvester's law).
+The event-driven driver only ever factors symmetric positive (semi)definite matrices (the base
+tangents: every kink strut on its stiff side, plus a ghost or residual stiffness), and solves
+with them many times; stability and the loading/unloading choice are settled in the small
+complementarity problem, not by the factor's inertia.
+
+Methods
+-------
+``cholmod``
+    Sparse Cholesky (supernodal, METIS/AMD ordering) from SuiteSparse through scikit-sparse.
+    The fastest here (see ``BENCHMARKS.md`` and ``../shared/notes/linear-solvers.md``); needs
+    Debian's ``libsuitesparse-dev`` and ``pip install "scikit-sparse<0.5"`` (the ``fast``
+    extra).
+``superlu``
+    scipy's SuperLU in symmetric mode without pivoting (``diag_pivot_thresh=0``): always
+    available; the factor is then ``LDLᵀ`` up to scaling, and the signs of ``U``'s diagonal
+    give the inertia (Sylvester), reported as ``n_negative``.
+``auto``
+    ``cholmod`` when importable, else ``superlu``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+
+METHODS = ("auto", "cholmod", "superlu")
 
 
 class SingularStiffnessError(RuntimeError):
     """The stiffness matrix has a zero pivot: a mechanism the model did not remove."""
 
 
+@lru_cache(maxsize=1)
+def cholmod_available() -> bool:
+    try:
+        import sksparse.cholmod  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 @dataclass
 class Factor:
-    """A factorization of a symmetric sparse matrix."""
+    """A factorization of a symmetric sparse matrix.
 
-    _lu: object
+    ``n_negative`` is the number of negative pivots (SuperLU; 0 for Cholesky, which fails on
+    an indefinite matrix instead).
+    """
+
+    _solve: Any
+    method: str
     n_negative: int
     min_abs_pivot: float
     max_abs_pivot: float
 
     def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self._lu.solve(b)  # type: ignore[attr-defined, no-any-return]
+        return np.asarray(self._solve(b))
 
 
-def factorize(K: sp.spmatrix) -> Factor:
-    """Factor a symmetric sparse matrix ``K`` (any format); raise on an exact zero pivot."""
+def resolve_method(method: str) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if method == "auto":
+        return "cholmod" if cholmod_available() else "superlu"
+    if method == "cholmod" and not cholmod_available():
+        raise ValueError(
+            "method: 'cholmod' needs scikit-sparse (apt-get install libsuitesparse-dev; "
+            "pip install 'scikit-sparse<0.5'), which is not installed"
+        )
+    return method
+
+
+def factorize(K: sp.spmatrix, method: str = "superlu") -> Factor:
+    """Factor a symmetric sparse matrix ``K`` (any format); raise on a zero pivot.
+
+    ``method`` is ``superlu`` (default: gives the inertia), ``cholmod`` or ``auto`` (positive
+    definite matrices only).
+    """
+    method = resolve_method(method)
+    Kc = sp.csc_matrix(K)
+    if method == "cholmod":
+        from sksparse.cholmod import CholmodError, cholesky
+
+        try:
+            fac = cholesky(Kc)
+        except CholmodError as exc:
+            raise SingularStiffnessError(
+                f"stiffness matrix is not positive definite: {exc}"
+            ) from exc
+        d = fac.D()
+        return Factor(fac, "cholmod", 0, float(np.abs(d).min()), float(np.abs(d).max()))
     from scipy.sparse.linalg import splu
 
-    Kc = sp.csc_matrix(K)
     try:
         lu = splu(
             Kc,
@@ -50,7 +110,8 @@ def factorize(K: sp.spmatrix) -> Factor:
     piv = lu.U.diagonal()
     apiv = np.abs(piv)
     return Factor(
-        _lu=lu,
+        _solve=lu.solve,
+        method="superlu",
         n_negative=int(np.count_nonzero(piv < 0)),
         min_abs_pivot=float(apiv.min()) if apiv.size else 1.0,
         max_abs_pivot=float(apiv.max()) if apiv.size else 1.0,
