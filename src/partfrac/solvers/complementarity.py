@@ -167,6 +167,17 @@ def _polish(
     return None
 
 
+def _minimize_qp(minimize: object, Ms: FloatArray, qs: FloatArray, n: int) -> object:
+    return minimize(  # type: ignore[operator]
+        lambda z: (0.5 * z @ Ms @ z + qs @ z, Ms @ z + qs),
+        np.zeros(n),
+        jac=True,
+        bounds=[(0.0, None)] * n,
+        method="L-BFGS-B",
+        options={"maxiter": 50 * n + 200, "ftol": 1e-16, "gtol": 1e-12},
+    )
+
+
 def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSolution:
     """A local minimiser of ``½ zᵀMz + qᵀz`` on ``z ≥ 0`` by L-BFGS-B, polished on its face.
 
@@ -180,15 +191,9 @@ def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSol
     d = np.where(d > 0, d, 1.0)
     Ms = M / np.outer(d, d)
     qs = q / d
-    res = minimize(
-        lambda z: (0.5 * z @ Ms @ z + qs @ z, Ms @ z + qs),
-        np.zeros(n),
-        jac=True,
-        bounds=[(0.0, None)] * n,
-        method="L-BFGS-B",
-        options={"maxiter": 50 * n + 200, "ftol": 1e-16, "gtol": 1e-12},
-    )
-    zs = res.x
+    with np.errstate(over="ignore", invalid="ignore"):
+        res = _minimize_qp(minimize, Ms, qs, n)
+    zs = res.x  # type: ignore[attr-defined]
     if not np.all(np.isfinite(zs)):
         return LCPSolution(np.zeros(n), np.zeros(n, dtype=bool), "unstable")
     zmax = float(zs.max()) if n else 0.0
@@ -221,3 +226,106 @@ def solve(
         return sol2
     best = min(stable, key=lambda z: float(0.5 * z @ M @ z + q @ z))
     return LCPSolution(best, best > 0, "ok")
+
+
+@dataclass(frozen=True)
+class PathSolution:
+    """An increment under indirect control: ``z`` per unit |control| and its sign."""
+
+    z: FloatArray
+    sign: int
+    n_negative: int
+
+
+def _indirect_candidate(
+    M: FloatArray, b: FloatArray, A: NDArray[np.bool_], tol: float
+) -> PathSolution | None:
+    idx = np.flatnonzero(A)
+    if idx.size == 0:
+        return None
+    MAA = M[np.ix_(idx, idx)]
+    try:
+        x = np.linalg.solve(MAA, b[idx])
+    except np.linalg.LinAlgError:
+        return None
+    total = float(x.sum())
+    if not np.isfinite(total) or total == 0.0:
+        return None
+    sign = 1 if total > 0 else -1
+    z = np.zeros(b.shape[0])
+    z[idx] = sign * x
+    scale = max(float(np.abs(z).max()), 1e-300)
+    if np.any(z[idx] < -tol * scale):
+        return None
+    y = M @ z - sign * b
+    yscale = max(float(np.abs(y).max()), float(np.abs(b).max()), 1e-300)
+    if np.any(y[~A] < -tol * yscale):
+        return None
+    n_neg = int(np.count_nonzero(np.linalg.eigvalsh(0.5 * (MAA + MAA.T)) < 0))
+    return PathSolution(np.maximum(z, 0.0), sign, n_neg)
+
+
+def solve_indirect(
+    M: FloatArray,
+    b: FloatArray,
+    prefer: NDArray[np.bool_],
+    *,
+    tol: float = 1e-10,
+    enumerate_up_to: int = 12,
+) -> PathSolution | None:
+    """An increment when no stable one exists under the control (a snapback or an unstable
+    branch): ``z ≥ 0``, ``y = M z − s b ≥ 0``, ``zᵀy = 0`` with the control's sign ``s`` free.
+
+    ``b = Σ r₀`` (the kink struts' base-tangent rates per unit control). The active set is
+    searched among every subset for small problems (else grown from ``prefer``, the struts
+    that were softening). Preference: a snapback (``s = −1``) with one negative pivot, then an
+    unstable forward branch (``s = +1``, one negative pivot); among equals, the one that keeps
+    most of ``prefer`` active. None if nothing consistent is found.
+    """
+    n = b.shape[0]
+    cands: list[tuple[tuple[int, int, int], PathSolution]] = []
+
+    def rank(sol: PathSolution) -> tuple[int, int, int]:
+        cls = 0 if (sol.sign < 0 and sol.n_negative == 1) else 1 if sol.n_negative == 1 else 2
+        return (cls, -int(np.count_nonzero((sol.z > 0) & prefer)), int(np.count_nonzero(sol.z > 0)))
+
+    if n <= enumerate_up_to:
+        for mask in itertools.product([False, True], repeat=n):
+            A = np.array(mask, dtype=bool)
+            sol = _indirect_candidate(M, b, A, tol)
+            if sol is not None:
+                cands.append((rank(sol), sol))
+    else:
+        A = prefer.copy()
+        if not A.any():
+            A[int(np.argmax(b))] = True
+        seen: set[bytes] = set()
+        for _ in range(4 * n + 4):
+            key = A.tobytes()
+            if key in seen:
+                break
+            seen.add(key)
+            sol = _indirect_candidate(M, b, A, tol)
+            if sol is not None:
+                cands.append((rank(sol), sol))
+                break
+            idx = np.flatnonzero(A)
+            try:
+                x = np.linalg.solve(M[np.ix_(idx, idx)], b[idx])
+            except np.linalg.LinAlgError:
+                break
+            sign = 1 if x.sum() > 0 else -1
+            z = np.zeros(n)
+            z[idx] = sign * x
+            if np.any(z[idx] < 0) and idx.size > 1:
+                A[idx[np.argmin(z[idx])]] = False
+                continue
+            y = M @ z - sign * b
+            viol = ~A & (y < 0)
+            if not viol.any():
+                break
+            A[int(np.flatnonzero(viol)[np.argmin(y[viol])])] = True
+    good = [c for c in cands if c[0][0] < 2]
+    if not good:
+        return None
+    return min(good, key=lambda c: c[0])[1]

@@ -142,6 +142,7 @@ class _Increment:
     Z: ColumnOperator
     sig: FloatArray
     M: FloatArray
+    stable: bool = True
 
 
 class EventDriver:
@@ -234,19 +235,20 @@ class EventDriver:
         # unrefined: the increment built from it is refined against the true tangent
         v0 = F.solve(f_drive - self.BfT @ (k_base * bc), refine=False)
         r0 = self.Bf @ v0 + bc
-        q_n = kinks.size
         Z, G = F.kink_columns(kinks)
         sig = soft_side[kinks].astype(np.float64)
         M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
 
-        def build(sign: int, z: FloatArray) -> _Increment:
+        def build(sign: int, z: FloatArray, stable: bool = True) -> _Increment:
             vf = sign * v0 + Z.dot(sig * z)
             # one refinement against the true tangent of the chosen sides
             active = z > 0
             k_t = k_base.copy()
             k_t[kinks[active]] -= c[kinks[active]]
             res = sign * (f_drive - self.BfT @ (k_t * bc)) - self.BfT @ (k_t * (self.Bf @ vf))
-            proto = _Increment(sign, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M)
+            proto = _Increment(
+                sign, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True
+            )
             vf = vf + self._solve_tangent(proto, res)
             r = self.Bf @ vf + sign * bc
             side = np.where(r >= 0, 1, -1).astype(np.int8)
@@ -262,43 +264,21 @@ class EventDriver:
             v[self.problem.prescribed] = (
                 sign * self.problem.pattern * (1.0 if drive_control else 0.0)
             )
-            return _Increment(sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M)
+            return _Increment(
+                sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M, stable
+            )
 
         sol = complementarity.solve(M, -sig * r0[kinks], initial=last_soft[kinks])
         if sol.status == "ok":
             return build(1, sol.z)
         if not (allow_snap and drive_control):
             return None
-        # Snapback: keep the struts that were softening softening, and let the control run
-        # backwards (indirect control of their opening: sum z = 1 per unit parameter).
-        A = prev_active[kinks].copy()
-        if not A.any():
-            A[int(np.argmin(M @ sol.z - sig * r0[kinks]))] = True
-        for _ in range(q_n + 1):
-            idx = np.flatnonzero(A)
-            try:
-                x = np.linalg.solve(M[np.ix_(idx, idx)], sig[idx] * r0[kinks][idx])
-            except np.linalg.LinAlgError:
-                return None
-            lam_rate = float(x.sum())
-            if lam_rate == 0.0:
-                return None
-            sign = 1 if lam_rate > 0 else -1
-            z = np.zeros(q_n)
-            z[idx] = sign * x
-            if np.any(z[idx] < 0):
-                A[idx[np.argmin(z[idx])]] = False
-                if not A.any():
-                    return None
-                continue
-            y = M @ z - sign * sig * r0[kinks]
-            viol = ~A & (y < -1e-12 * max(float(np.abs(y).max()), 1e-300))
-            if viol.any():
-                A[int(np.flatnonzero(viol)[np.argmin(y[viol])])] = True
-                continue
-            if sign > 0:
-                return None  # would have been found as a stable forward increment
-            return build(-1, z)
+        # No stable increment under the control: a snapback or an unstable branch. Follow the
+        # path under indirect control of the kink struts' opening (see solve_indirect).
+        path = complementarity.solve_indirect(M, sig * r0[kinks], prev_active[kinks])
+        if path is None:
+            return None
+        return build(path.sign, path.z, stable=path.sign < 0)
         return None
 
     # ------------------------------------------------------------------ run
@@ -322,6 +302,7 @@ class EventDriver:
         hist = History(n_struts=m)
         n_releases = 0
         snapping = False
+        step_stable = True
         status, message = "running", ""
 
         P_strut = law.force(B_u := self.B @ u, kappa)
@@ -347,7 +328,7 @@ class EventDriver:
                 n_softening=int(np.count_nonzero(states == StrutState.SOFTENING)),
                 n_unloading=int(np.count_nonzero(states == StrutState.UNLOADING)),
                 n_open=int(np.count_nonzero(states == StrutState.OPEN)),
-                snapping=1.0 if snapping else 0.0,
+                snapping=1.0 if (snapping or not step_stable) else 0.0,
             )
             return step
 
@@ -377,7 +358,7 @@ class EventDriver:
                 & (rate_sign > 0)
             )
             if hit.any():
-                F_ext[hit] = law.force(delta[hit], kappa[hit])
+                F_ext[hit] = law.force(delta, kappa)[hit]
                 kappa[hit] = np.inf
                 n_releases += int(hit.sum())
             releasing = F_ext > 0
@@ -431,7 +412,7 @@ class EventDriver:
                     limits.append(max(opt.max_displacement - lam, 0.0))
                 if snapping and inc.sign > 0:
                     limits.append(max(lam_max - lam, 0.0))
-                past_peak = P_peak > 0 and lam > u_peak
+                past_peak = P_peak > 0 and hist.n_steps - 1 > step_peak
                 target = opt.stop_fraction * P_peak
                 if past_peak and dP < 0 and P0 > target:
                     limits.append((target - P0) / dP)
@@ -510,7 +491,9 @@ class EventDriver:
             if snapping and drive_control and inc.sign > 0 and lam >= lam_max:
                 snapping = False
                 W_dc = max(W_dc, W)  # the loop's energy stays in snap_energy
+            step_stable = inc.stable
             step = record(delta, P_strut, load, res, n_ev)
+            step_stable = True
             hist.add_state_changes(step, changed, states[changed])
             if load > P_peak:
                 P_peak, u_peak, step_peak = load, lam, step
@@ -519,7 +502,7 @@ class EventDriver:
             if (
                 drive_control
                 and P_peak > 0
-                and lam > u_peak
+                and step > step_peak
                 and load <= opt.stop_fraction * P_peak * (1 + 1e-9)
             ):
                 status, message = "completed", f"load fell to {opt.stop_fraction:g} of the peak"

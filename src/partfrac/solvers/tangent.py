@@ -231,8 +231,31 @@ class LowRankTangent:
         self.counters.n_factorizations += 1
         self.pos = np.full(self.m, -1, dtype=np.int64)
         self.members = np.zeros(0, dtype=np.int64)
-        self.W = np.zeros((self.Bf.shape[1], 0))
-        self.H = np.zeros((0, 0))
+        self._cap = 0
+        self._W = np.zeros((self.Bf.shape[1], 0), order="F")
+        self._H = np.zeros((0, 0))
+
+    @property
+    def W(self) -> FloatArray:
+        """``K_ref⁻¹ B_Uᵀ`` for the known struts (columns in ``members`` order; a view)."""
+        return self._W[:, : self.members.size]
+
+    @property
+    def H(self) -> FloatArray:
+        """``B_U K_ref⁻¹ B_Uᵀ`` for the known struts (a view)."""
+        n = self.members.size
+        return self._H[:n, :n]
+
+    def _grow(self, need: int) -> None:
+        if need <= self._cap:
+            return
+        cap = max(need, 2 * self._cap, 64)
+        n = self.members.size
+        W = np.zeros((self.Bf.shape[1], cap), order="F")
+        W[:, :n] = self._W[:, :n]
+        H = np.zeros((cap, cap))
+        H[:n, :n] = self._H[:n, :n]
+        self._W, self._H, self._cap = W, H, cap
 
     def ensure(self, struts: IntArray) -> None:
         """Compute ``W`` columns (and ``H`` entries) for the struts not yet known."""
@@ -242,19 +265,16 @@ class LowRankTangent:
         Wn = self.F.solve(self.BfT[:, new].toarray())
         self.counters.n_solves += new.size
         old = self.members
-        BW = self.Bf @ Wn  # every strut's elongation under the new columns: cheap, no row slicing
-        H_on = BW[old]
-        H_nn = BW[new]
-        H_nn = 0.5 * (H_nn + H_nn.T)
         n_old = old.size
-        H = np.empty((n_old + new.size, n_old + new.size))
-        H[:n_old, :n_old] = self.H
-        H[:n_old, n_old:] = H_on
-        H[n_old:, :n_old] = H_on.T
-        H[n_old:, n_old:] = H_nn
-        self.H = H
-        self.W = np.concatenate([self.W, Wn], axis=1)
-        self.pos[new] = np.arange(n_old, n_old + new.size)
+        n_all = n_old + new.size
+        self._grow(n_all)
+        BW = self.Bf @ Wn  # every strut's elongation under the new columns: no row slicing
+        H_nn = BW[new]
+        self._H[:n_old, n_old:n_all] = BW[old]
+        self._H[n_old:n_all, :n_old] = BW[old].T
+        self._H[n_old:n_all, n_old:n_all] = 0.5 * (H_nn + H_nn.T)
+        self._W[:, n_old:n_all] = Wn
+        self.pos[new] = np.arange(n_old, n_all)
         self.members = np.concatenate([old, new])
 
     def operator_stiffness(self, k: FloatArray) -> FloatArray:

@@ -1,0 +1,88 @@
+"""Hand-made problems for the verification tests: bars of struts in series, weakened and
+brittle struts, regular triangular lattices.
+
+Everything here builds the low-level objects directly (``Network``, ``StrutLaw``, ``Problem``)
+so that the analytic answer of each problem is known in closed form.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from partfrac.geometry.particles import Box, Particles
+from partfrac.loading.problem import Problem
+from partfrac.material.law import Matrix, StrutLaw
+from partfrac.network.struts import Network
+
+BETA, GAMMA = 1.65, 0.9
+
+
+def chain_network(n_nodes: int, radius: float = 1.0, gap: float = 0.4) -> Network:
+    """``n_nodes`` equal particles on the line y = 2 r, joined only to their neighbours.
+
+    Centre spacing ``2 r + gap`` (mm); every strut has L_m = 2 r + gap − 2 γ r.
+    """
+    x = np.arange(n_nodes) * (2.0 * radius + gap) + radius
+    centres = np.column_stack([x, np.full(n_nodes, 2.0 * radius)])
+    box = Box(np.array([x[-1] + radius, 4.0 * radius]))
+    particles = Particles(centres, np.full(n_nodes, radius), box)
+    pairs = np.column_stack([np.arange(n_nodes - 1), np.arange(1, n_nodes)]).astype(np.int64)
+    return Network(particles, np.arange(n_nodes, dtype=np.int64), pairs, BETA, GAMMA, 1.0)
+
+
+def weaken(law: StrutLaw, strut: int, factor: float) -> StrutLaw:
+    """``law`` with strut ``strut``'s tensile strength scaled by ``factor`` at the same G_f
+    (a weaker matrix layer, f_t → factor·f_t), consistently: the same stiffness S,
+    P_t → factor·P_t, Δ_p = P_t/S, Δ_f = 2 G_f A / P_t (= 2 G_f / f_t), so ½ P_t Δ_f = G_f A
+    still, and k_s = −P_t/(Δ_f − Δ_p)."""
+    P_t = law.P_t.copy()
+    P_t[strut] *= factor
+    d_f = law.d_f.copy()
+    d_f[strut] = 2.0 * law.G_f * law.A[strut] / P_t[strut]
+    d_p = P_t / law.S
+    k_s = -P_t / (d_f - d_p)
+    return dataclasses.replace(law, P_t=P_t, d_p=d_p, d_f=d_f, k_s=k_s)
+
+
+def make_brittle(law: StrutLaw, strut: int) -> StrutLaw:
+    """``law`` with strut ``strut`` given a law that snaps back (as if its G_f were tiny):
+    exactly what ``StrutLaw.from_segments`` makes of such a strut (Δ_f = Δ_p, k_s = 0)."""
+    d_f = law.d_f.copy()
+    d_f[strut] = law.d_p[strut]
+    k_s = law.k_s.copy()
+    k_s[strut] = 0.0
+    snapback = law.snapback.copy()
+    snapback[strut] = True
+    return dataclasses.replace(law, d_f=d_f, k_s=k_s, snapback=snapback)
+
+
+def chain_problem(net: Network, law: StrutLaw) -> Problem:
+    """A chain pulled at its right end: x of node 0 held, x of the last node driven
+    (pattern 1), every y held (pattern 0), so only the axial DOFs of the inner nodes are free."""
+    n = net.n_nodes
+    prescribed = np.sort(np.array([0, 2 * (n - 1)] + [2 * i + 1 for i in range(n)]))
+    pattern = np.where(prescribed == 2 * (n - 1), 1.0, 0.0)
+    return Problem(net, law, prescribed.astype(np.int64), pattern)
+
+
+def chain_law(net: Network, material: Matrix | None = None) -> StrutLaw:
+    material = Matrix() if material is None else material
+    return StrutLaw.from_segments(net.L_i, net.L_j, net.L_m, net.area, material)
+
+
+def triangular_lattice(
+    n_x: int, n_y: int, spacing: float, radius: float, angle: float = 0.0
+) -> Particles:
+    """A regular triangular lattice of ``n_x × n_y`` equal particles (rows offset by half a
+    spacing), rotated by ``angle`` (rad) about the origin and shifted into a box."""
+    i, j = np.meshgrid(np.arange(n_x), np.arange(n_y), indexing="xy")
+    x = spacing * (i + 0.5 * (j % 2))
+    y = spacing * np.sqrt(3.0) / 2.0 * j
+    pts = np.column_stack([x.ravel(), y.ravel()])
+    c, s = np.cos(angle), np.sin(angle)
+    pts = pts @ np.array([[c, s], [-s, c]])
+    pts = pts - pts.min(axis=0) + 2.0 * radius
+    box = Box(pts.max(axis=0) + 2.0 * radius)
+    return Particles(pts, np.full(pts.shape[0], radius), box)

@@ -1,0 +1,110 @@
+"""The kink LCP of an increment: ``solve_stable`` and ``solve`` against the every-subset oracle
+``enumerate_all`` on seeded random symmetric problems.
+
+Find z ≥ 0 with y = M z + q ≥ 0 and zᵀy = 0; a solution is *stable* if M_AA (A: z > 0) is
+positive definite. Tolerances: the problems are O(1) and small (n ≤ 8); checks are at 1e-9
+of max |q| (the solvers' own tolerance is 1e-12 to 1e-10 relative, plus the round-off of
+solving an M_AA with condition number ≲ 1e4 that the generator ensures).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from partfrac.solvers.complementarity import enumerate_all, solve, solve_stable
+
+TOL = 1e-9
+
+
+def random_problem(rng: np.random.Generator, n: int, n_negative: int):
+    """Symmetric M = Q diag(λ) Qᵀ with ``n_negative`` negative eigenvalues, |λ| in [0.1, 10],
+    and random q. Also the shape of the driver's M = C⁻¹ − Σ G Σ: a positive diagonal minus a
+    PSD matrix is made when n_negative == -1."""
+    if n_negative == -1:
+        X = rng.normal(size=(n, n))
+        G = X @ X.T / n
+        M = np.diag(rng.uniform(0.5, 3.0, n)) - G
+        return 0.5 * (M + M.T), rng.normal(size=n)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    lam = rng.uniform(0.1, 10.0, n)
+    lam[:n_negative] *= -1
+    M = Q @ np.diag(lam) @ Q.T
+    return 0.5 * (M + M.T), rng.normal(size=n)
+
+
+def check_solution(M: np.ndarray, q: np.ndarray, z: np.ndarray, active: np.ndarray) -> None:
+    """z is an LCP solution whose active block is positive definite."""
+    scale = max(float(np.abs(q).max()), 1.0)
+    y = M @ z + q
+    assert np.all(z >= -TOL * scale)
+    assert np.all(y >= -TOL * scale)
+    assert abs(float(z @ y)) <= TOL * scale * max(1.0, float(np.abs(z).sum()))
+    A = np.flatnonzero(z > TOL * scale)
+    assert np.all(active[A])  # every positive component is declared active
+    if A.size:
+        assert np.linalg.eigvalsh(M[np.ix_(A, A)]).min() > 0
+
+
+# (size, number of negative eigenvalues; −1: the driver's shape, diagonal minus PSD)
+CASES = [(n, k) for n in (1, 2, 3, 5, 7) for k in (-1, 0, 1, 2) if k < n]
+N_PROBLEMS = 15  # per case; solve's descent fallback costs ~0.1 s on a problem with no solution
+
+
+@pytest.mark.parametrize(("n", "n_negative"), CASES)
+def test_against_the_oracle(n: int, n_negative: int) -> None:
+    rng = np.random.default_rng(1000 * n + n_negative + 7)
+    counts = {"ok": 0, "stable_exists": 0, "no_stable": 0}
+    for _ in range(N_PROBLEMS):
+        M, q = random_problem(rng, n, n_negative)
+        oracle = enumerate_all(M, q)
+        stable = [z for z, st in oracle if st]
+        full = solve(M, q)
+        for sol in (solve_stable(M, q), full):
+            assert sol.status in ("ok", "unstable", "max_iter")
+            if sol.status == "ok":
+                check_solution(M, q, sol.z, sol.active)
+                counts["ok"] += 1
+                # and it is one of the oracle's stable solutions
+                assert min(np.abs(sol.z - z).max() for z in stable) <= 1e-8
+        if stable:
+            counts["stable_exists"] += 1
+            # solve finds a stable solution whenever one exists
+            assert full.status == "ok"
+        else:
+            counts["no_stable"] += 1
+            # and reports the problem as unstable when none does
+            assert full.status != "ok"
+        if n_negative == 0:
+            # M positive definite: the LCP has exactly one solution, stable, and the
+            # greedy active-set method alone finds it
+            assert len(oracle) == 1 and oracle[0][1]
+            sol = solve_stable(M, q)
+            assert sol.status == "ok"
+            np.testing.assert_allclose(sol.z, oracle[0][0], rtol=0, atol=1e-10)
+    assert counts["stable_exists"] + counts["no_stable"] == N_PROBLEMS
+    if n_negative == -1 or n_negative >= 1:
+        # indefinite cases do exercise both outcomes over the seeds (not a vacuous test)
+        assert counts["stable_exists"] > 0
+
+
+def test_trivial_cases() -> None:
+    # empty problem, and q ≥ 0 (z = 0 solves it, nothing loads onto the soft side)
+    sol = solve_stable(np.zeros((0, 0)), np.zeros(0))
+    assert sol.status == "ok" and sol.z.size == 0
+    M = np.array([[2.0, -1.0], [-1.0, 2.0]])
+    sol = solve(M, np.array([0.5, 1.0]))
+    assert sol.status == "ok" and np.all(sol.z == 0.0) and not sol.active.any()
+    # a 1×1 problem: z = max(0, −q/m)
+    sol = solve_stable(np.array([[4.0]]), np.array([-2.0]))
+    assert sol.status == "ok" and sol.z[0] == pytest.approx(0.5, rel=1e-15)
+
+
+def test_unstable_when_only_a_negative_face_solves() -> None:
+    # M = [[−1]], q = −1: z = 0 violates y ≥ 0, and z = −q/M = −1 < 0: no solution at all;
+    # M = [[−1]], q = 1: z = 0 solves it (stable, empty face) and z = 1 is an unstable one
+    assert solve(np.array([[-1.0]]), np.array([-1.0])).status != "ok"
+    sol = solve(np.array([[-1.0]]), np.array([1.0]))
+    assert sol.status == "ok" and sol.z[0] == 0.0
+    sols = enumerate_all(np.array([[-1.0]]), np.array([1.0]))
+    assert sorted((float(z[0]), st) for z, st in sols) == [(0.0, True), (1.0, False)]
