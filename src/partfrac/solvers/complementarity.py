@@ -35,12 +35,14 @@ class LCPSolution:
 
 
 def _chol_solve(M: FloatArray, b: FloatArray) -> FloatArray | None:
+    """``M⁻¹ b`` by Cholesky, or None if ``M`` is not positive definite."""
+    import scipy.linalg as sla
+
     try:
-        L = np.linalg.cholesky(M)
+        c = sla.cho_factor(M, check_finite=False)
     except np.linalg.LinAlgError:
         return None
-    y = np.linalg.solve(L, b)
-    return np.linalg.solve(L.T, y)
+    return sla.cho_solve(c, b, check_finite=False)  # type: ignore[no-any-return]
 
 
 def _warm_start(

@@ -199,10 +199,12 @@ class EventDriver:
         drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``)."""
         x = inc.factor.solve(rhs, refine=False)
         if inc.active.any():
-            ZA = inc.Z.columns(inc.active)
-            sA = inc.sig[inc.active]
-            MAA = inc.M[np.ix_(inc.active, inc.active)]
-            x = x + ZA.dot(sA * np.linalg.solve(MAA, sA * ZA.tdot(rhs)))
+            act = inc.active
+            sA = inc.sig[act]
+            MAA = inc.M[np.ix_(act, act)]
+            w = np.zeros(act.size)
+            w[act] = sA * np.linalg.solve(MAA, sA * inc.Z.tdot(rhs)[act])
+            x = x + inc.Z.dot(w)
         return x
 
     def _increment(
@@ -346,6 +348,7 @@ class EventDriver:
         step0 = record(delta, P_strut, 0.0, 0.0, 0)
         snaps.offer(step0, lambda: snapshot(step0, delta, P_strut))
         zero_pieces = 0
+        load_now = 0.0
         while True:
             if hist.n_steps > opt.max_steps:
                 status, message = "max_steps", f"stopped after {opt.max_steps} steps"
@@ -402,7 +405,7 @@ class EventDriver:
                 )
             tau_e = np.maximum(tau_e, 0.0)
             tau = float(tau_e.min()) if m else np.inf
-            P0 = prob.load(self.B.T @ (P_strut + F_ext))
+            P0 = load_now
             dP = float(self.bc @ (inc.k * r))  # load rate per unit parameter
             if drive_control:
                 limits = [tau]
@@ -445,6 +448,7 @@ class EventDriver:
                 kappa_new = self._update_kappa(delta_new, kappa)
                 P_new = law.force(delta_new, kappa_new)
             load = prob.load(self.B.T @ (P_new + F_new))
+            load_now = load
             # energies: exact trapezoids on a linear piece
             dlam = lam_new - lam
             W += 0.5 * (P0 + load) * dlam
