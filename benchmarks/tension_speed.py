@@ -3,9 +3,10 @@
 The baseline is kept here on purpose: the obvious implementation a newcomer would write —
 fixed load steps, Newton–Raphson at each step with the tangent of the trial state
 re-assembled from COO and factored with SuperLU (``spsolve``) at every iteration, steps
-halved when an iteration fails, to the same relative residual tolerance. It runs the *same steps* as the fast run (the control
-values of the fast run's converged steps), so both do the same job; its curve is compared
-with the fast one and the difference printed.
+halved when an iteration fails, to the same relative residual tolerance. It runs the same
+steps as the fast run (the control values of the fast run's converged steps, each cut into
+``--substeps`` equal substeps, since Newton needs small steps to stay on the same branch),
+so both do the same job; its curve is compared with the fast one and the difference printed.
 
 Run::
 
@@ -51,7 +52,6 @@ def baseline_newton(problem: Problem, u_steps: np.ndarray, tol: float, max_iter:
     """Newton–Raphson at each prescribed step with the tangent of the trial state, the tangent
     re-assembled and factored (SuperLU, ``spsolve``) at every iteration, steps halved (up to
     8 times) when an iteration does not converge."""
-    from partfrac.material.law import Branch
 
     net, law = problem.network, problem.law
     B = net.B.tocsr()

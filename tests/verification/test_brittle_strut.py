@@ -31,6 +31,7 @@ from helpers import (  # noqa: E402
 
 WEAK = 2
 
+
 # The driver crashes on the first release of a brittle strut in any problem with more than
 # one strut (reproducer in the reason). Bound to that exception: any other failure reports.
 def brittle_bar(n_nodes: int = 6):

@@ -265,7 +265,7 @@ class StrutLaw:
         k[branch == Branch.OPEN] = 0.0
         if self.secant:
             unl = branch == Branch.UNLOADING
-            k[unl] = self.envelope(kappa[unl]) / kappa[unl]
+            k[unl] = self.envelope(kappa)[unl] / kappa[unl]
         return k
 
     def bounds(self, branch: NDArray[np.int8], kappa: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -31,6 +31,7 @@ forces decreasing to zero, event by event; the work done on it is counted as dis
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -189,10 +190,13 @@ class EventDriver:
 
     def _update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
         """History update, with a strut that ended a step within the kink tolerance of its
-        full opening counted as broken (it reached the event that ended the step)."""
-        new = self.law.update_kappa(delta, kappa)
-        d_f = self.law.d_f
-        return np.where((new < d_f) & (new >= d_f - 2.0 * self.eta), d_f, new)
+        full opening counted as broken (it reached the event that ended the step), and one
+        within it of its strength still virgin."""
+        law = self.law
+        new = law.update_kappa(delta, kappa)
+        new = np.where((new < law.d_f) & (new >= law.d_f - 2.0 * self.eta), law.d_f, new)
+        # a strut that just reached its strength (within round-off) has not softened yet
+        return np.where((new > law.d_p) & (new <= law.d_p + 2.0 * self.eta), law.d_p, new)
 
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
@@ -284,92 +288,167 @@ class EventDriver:
         return None
 
     # ------------------------------------------------------------------ run
-    def run(self) -> RunOutcome:  # noqa: C901 - one loop, kept in one place on purpose
+    def initial_state(self) -> DriverState:
+        """The state at rest: zero displacement, virgin struts, one recorded step (u = 0)."""
+        law = self.law
+        m = law.n_struts
+        st = DriverState(
+            u=np.zeros(self.problem.n_dof),
+            kappa=law.initial_kappa(),
+            extra=np.zeros(m),
+            F_ext=np.zeros(m),
+            rate_sign=np.ones(m, dtype=np.int8),
+            prev_active=np.zeros(m, dtype=bool),
+            last_soft=np.zeros(m, dtype=bool),
+            states=np.zeros(m, dtype=np.int8),
+            history=History(n_struts=m),
+            snapshots=_SnapshotKeeper(self.options.snapshot_limit),
+        )
+        delta = self.B @ st.u
+        P = law.force(delta, st.kappa)
+        step0 = self._record(st, delta, 0.0, 0.0, 0, True)
+        st.snapshots.offer(step0, lambda: self._snapshot(st, step0, delta, P))
+        return st
+
+    def _record(
+        self, st: DriverState, delta: FloatArray, load: float, res: float, n_ev: int, stable: bool
+    ) -> int:
+        law = self.law
+        E = float(law.stored_energy(delta, st.kappa).sum())
+        D = float(law.dissipated_energy(st.kappa).sum() + st.extra.sum())
+        W = st.W
+        err = (W - E - D) / max(abs(W), 1e-300) if W > 0 else 0.0
+        states = st.states
+        return st.history.append(
+            u=st.lam,
+            P=load,
+            external_work=W,
+            elastic_energy=E,
+            dissipated_energy=D,
+            snap_energy=st.W_dc - W,
+            energy_balance_error=err,
+            residual=res,
+            n_events=n_ev,
+            n_factorizations=self.tangent.counters.n_factorizations,
+            n_solves=self.tangent.counters.n_solves,
+            n_elastic=int(np.count_nonzero(states == StrutState.ELASTIC)),
+            n_softening=int(np.count_nonzero(states == StrutState.SOFTENING)),
+            n_unloading=int(np.count_nonzero(states == StrutState.UNLOADING)),
+            n_open=int(np.count_nonzero(states == StrutState.OPEN)),
+            snapping=1.0 if (st.snapping or not stable) else 0.0,
+        )
+
+    def _snapshot(self, st: DriverState, step: int, delta: FloatArray, P: FloatArray) -> Snapshot:
+        return Snapshot(
+            step=step,
+            u=st.u.reshape(-1, self.problem.network.dim).copy(),
+            delta=delta.copy(),
+            kappa=st.kappa.copy(),
+            force=(P + st.F_ext).copy(),
+            state=st.states.copy(),
+        )
+
+    def run(
+        self,
+        *,
+        resume: DriverState | None = None,
+        on_step: Callable[[DriverState], None] | None = None,
+        checkpoint: Callable[[DriverState], None] | None = None,
+        checkpoint_every: int = 50,
+    ) -> RunOutcome:
+        """Run to the stop rule.
+
+        Parameters
+        ----------
+        resume
+            A state saved by ``checkpoint`` (or :meth:`initial_state`): continue from it. The
+            factored reference of the low-rank path is rebuilt from the saved ``s_ref``, so
+            the continuation equals an uninterrupted run to the solver tolerance (usually bit
+            for bit).
+        on_step
+            Called with the state after every step (progress reporting).
+        checkpoint
+            Called with the state every ``checkpoint_every`` steps and at the end.
+        """
+        st = self.initial_state() if resume is None else resume
+        if (
+            resume is not None
+            and resume.s_ref is not None
+            and isinstance(self.tangent, LowRankTangent)
+        ):
+            self.tangent.restore(resume.s_ref, resume.n_factorizations, resume.n_solves)
+        try:
+            self._loop(st, on_step, checkpoint, checkpoint_every)
+        finally:
+            self._sync_counters(st)
+        delta = self.B @ st.u
+        P = self.law.force(delta, st.kappa)
+        hist = st.history
+        snaps = st.snapshots
+        snaps.set_last(self._snapshot(st, hist.n_steps - 1, delta, P))
+        hist.snapshots = snaps.collect()
+        if checkpoint is not None:
+            checkpoint(st)
+        return RunOutcome(
+            history=hist,
+            status=st.status,
+            message=st.message,
+            u=st.u,
+            kappa=st.kappa,
+            extra_dissipation=st.extra,
+            n_factorizations=self.tangent.counters.n_factorizations,
+            n_solves=self.tangent.counters.n_solves,
+            n_releases=st.n_releases,
+            stats={
+                "peak_load": st.P_peak,
+                "u_at_peak": st.u_peak,
+                "step_at_peak": float(st.step_peak),
+            },
+        )
+
+    def _sync_counters(self, st: DriverState) -> None:
+        st.n_factorizations = self.tangent.counters.n_factorizations
+        st.n_solves = self.tangent.counters.n_solves
+        st.s_ref = getattr(self.tangent, "s_ref", None)
+
+    def _loop(  # noqa: C901 - one loop, kept in one place on purpose
+        self,
+        st: DriverState,
+        on_step: Callable[[DriverState], None] | None,
+        checkpoint: Callable[[DriverState], None] | None,
+        checkpoint_every: int,
+    ) -> None:
         prob, law, opt = self.problem, self.law, self.options
         m = law.n_struts
-        u = np.zeros(prob.n_dof)
-        kappa = law.initial_kappa()
-        extra = np.zeros(m)  # work done on released (brittle) struts, N·mm
-        F_ext = np.zeros(m)  # remaining force of struts being released, N
-        F_start = np.zeros(m)
-        lam = 0.0
-        W = 0.0
-        W_dc = 0.0  # work a displacement-controlled machine would do (vertical drops at snaps)
-        lam_max = 0.0
-        P_peak, u_peak, step_peak = 0.0, 0.0, 0
-        rate_sign = np.ones(m, dtype=np.int8)
-        prev_active = np.zeros(m, dtype=bool)
-        last_soft = np.zeros(m, dtype=bool)
-        states = np.zeros(m, dtype=np.int8)
-        hist = History(n_struts=m)
-        n_releases = 0
-        snapping = False
-        step_stable = True
-        status, message = "running", ""
-
-        P_strut = law.force(B_u := self.B @ u, kappa)
-        snaps = _SnapshotKeeper(opt.snapshot_limit)
-
-        def record(delta: FloatArray, P: FloatArray, load: float, res: float, n_ev: int) -> int:
-            E = float(law.stored_energy(delta, kappa).sum())
-            D = float(law.dissipated_energy(kappa).sum() + extra.sum())
-            err = (W - E - D) / max(abs(W), 1e-300) if W > 0 else 0.0
-            step = hist.append(
-                u=lam,
-                P=load,
-                external_work=W,
-                elastic_energy=E,
-                dissipated_energy=D,
-                snap_energy=W_dc - W,
-                energy_balance_error=err,
-                residual=res,
-                n_events=n_ev,
-                n_factorizations=self.tangent.counters.n_factorizations,
-                n_solves=self.tangent.counters.n_solves,
-                n_elastic=int(np.count_nonzero(states == StrutState.ELASTIC)),
-                n_softening=int(np.count_nonzero(states == StrutState.SOFTENING)),
-                n_unloading=int(np.count_nonzero(states == StrutState.UNLOADING)),
-                n_open=int(np.count_nonzero(states == StrutState.OPEN)),
-                snapping=1.0 if (snapping or not step_stable) else 0.0,
-            )
-            return step
-
-        def snapshot(step: int, delta: FloatArray, P: FloatArray) -> Snapshot:
-            return Snapshot(
-                step=step,
-                u=u.reshape(-1, prob.network.dim).copy(),
-                delta=delta.copy(),
-                kappa=kappa.copy(),
-                force=P.copy(),
-                state=states.copy(),
-            )
-
-        delta = B_u
-        step0 = record(delta, P_strut, 0.0, 0.0, 0)
-        snaps.offer(step0, lambda: snapshot(step0, delta, P_strut))
-        zero_pieces = 0
-        load_now = 0.0
+        hist = st.history
+        delta = self.B @ st.u
+        P_strut = law.force(delta, st.kappa)
+        st.status, st.message = "running", ""
         while True:
             if hist.n_steps > opt.max_steps:
-                status, message = "max_steps", f"stopped after {opt.max_steps} steps"
+                st.status, st.message = "max_steps", f"stopped after {opt.max_steps} steps"
                 break
+            kappa = st.kappa
             # brittle (snapback) struts that reached their strength: start releasing them
             hit = (
                 law.snapback
                 & ~law.damaged(kappa)
                 & (delta >= law.d_p - 2.0 * self.eta)
-                & (rate_sign > 0)
+                & (st.rate_sign > 0)
             )
             if hit.any():
-                F_ext[hit] = law.force(delta, kappa)[hit]
+                st.F_ext[hit] = law.force(delta, kappa)[hit]
                 kappa[hit] = np.inf
-                n_releases += int(hit.sum())
+                st.n_releases += int(hit.sum())
+                P_strut = law.force(delta, kappa)
+            F_ext = st.F_ext
             releasing = F_ext > 0
             if releasing.any():
                 F_start = np.where(releasing, F_ext, 0.0)
                 f_drive = self.BfT @ F_start
                 drive_control = False
             else:
+                F_start = np.zeros(m)
                 f_drive = np.zeros(self.free.size)
                 drive_control = True
             flag, kv = self._kinks(delta, kappa)
@@ -381,18 +460,18 @@ class EventDriver:
                 drive_control,
                 f_drive,
                 opt.allow_snapback,
-                prev_active,
-                last_soft,
+                st.prev_active,
+                st.last_soft,
             )
             if inc is None:
-                status = "no_increment"
-                message = f"no consistent, stable increment at u = {lam:.6g} mm" + (
+                st.status = "no_increment"
+                st.message = f"no consistent, stable increment at u = {st.lam:.6g} mm" + (
                     "" if opt.allow_snapback else " (snapback; allow_snapback=False)"
                 )
                 break
-            if drive_control and inc.sign < 0 and not snapping:
-                snapping = True
-                lam_max = lam
+            if drive_control and inc.sign < 0 and not st.snapping:
+                st.snapping = True
+                st.lam_max = st.lam
             # distance to the next event of each strut
             lo, hi = law.bounds(inc.branch, kappa)
             d_ref = np.where(flag, kv, delta)
@@ -405,36 +484,37 @@ class EventDriver:
                 )
             tau_e = np.maximum(tau_e, 0.0)
             tau = float(tau_e.min()) if m else np.inf
-            P0 = load_now
+            P0 = st.load
             dP = float(self.bc @ (inc.k * r))  # load rate per unit parameter
             if drive_control:
                 limits = [tau]
                 if opt.max_step is not None:
                     limits.append(opt.max_step)
                 if opt.max_displacement is not None and inc.sign > 0:
-                    limits.append(max(opt.max_displacement - lam, 0.0))
-                if snapping and inc.sign > 0:
-                    limits.append(max(lam_max - lam, 0.0))
-                past_peak = P_peak > 0 and hist.n_steps - 1 > step_peak
-                target = opt.stop_fraction * P_peak
+                    limits.append(max(opt.max_displacement - st.lam, 0.0))
+                if st.snapping and inc.sign > 0:
+                    limits.append(max(st.lam_max - st.lam, 0.0))
+                past_peak = st.P_peak > 0 and hist.n_steps - 1 > st.step_peak
+                target = opt.stop_fraction * st.P_peak
                 if past_peak and dP < 0 and P0 > target:
                     limits.append((target - P0) / dP)
                 tau = min(limits)
             else:
-                tau = min(tau, 1.0 - 0.0)  # the release parameter runs from 0 to 1 per phase
+                tau = min(tau, 1.0)  # the release parameter runs from 0 to 1 per phase
             if not np.isfinite(tau):
-                status, message = "linear", "no further event: the response is linear from here on"
+                st.status = "linear"
+                st.message = "no further event: the response is linear from here on"
                 break
             n_ev = int(np.count_nonzero(tau_e <= tau * (1 + 1e-9) + 1e-300))
             # advance
-            u_new = u + tau * inc.v
-            lam_new = lam + (tau * inc.sign if drive_control else 0.0)
-            F_new = np.where(releasing, F_ext - tau * F_start, 0.0) if not drive_control else F_ext
+            u_new = st.u + tau * inc.v
+            lam_new = st.lam + (tau * inc.sign if drive_control else 0.0)
+            F_new = F_ext if drive_control else np.where(releasing, F_ext - tau * F_start, 0.0)
             F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
             delta_new = self.B @ u_new
             kappa_new = self._update_kappa(delta_new, kappa)
             P_new = law.force(delta_new, kappa_new)
-            # Newton correction with the piece's factor
+            # Newton correction with the piece's tangent
             res = 0.0
             for _ in range(6):
                 rf = self.BfT @ (P_new + F_new)
@@ -442,100 +522,113 @@ class EventDriver:
                 res = float(np.linalg.norm(rf)) / max(abs(load), self.P_scale)
                 if res <= opt.tol:
                     break
-                du = self._solve_tangent(inc, -rf)
-                u_new[self.free] += du
+                u_new[self.free] += self._solve_tangent(inc, -rf)
                 delta_new = self.B @ u_new
                 kappa_new = self._update_kappa(delta_new, kappa)
                 P_new = law.force(delta_new, kappa_new)
             load = prob.load(self.B.T @ (P_new + F_new))
-            load_now = load
             # energies: exact trapezoids on a linear piece
-            dlam = lam_new - lam
-            W += 0.5 * (P0 + load) * dlam
-            if not snapping:
-                W_dc += 0.5 * (P0 + load) * dlam
+            dlam = lam_new - st.lam
+            st.W += 0.5 * (P0 + load) * dlam
+            if not st.snapping:
+                st.W_dc += 0.5 * (P0 + load) * dlam
             if releasing.any():
-                extra += np.where(releasing, 0.5 * (F_ext + F_new) * (delta_new - delta), 0.0)
-            zero_pieces = zero_pieces + 1 if tau == 0.0 else 0
-            if zero_pieces > 1000:
-                status, message = (
-                    "stalled",
-                    f"no progress at u = {lam:.6g} mm after 1000 empty steps",
-                )
+                st.extra += np.where(releasing, 0.5 * (F_ext + F_new) * (delta_new - delta), 0.0)
+            st.zero_pieces = st.zero_pieces + 1 if tau == 0.0 else 0
+            if st.zero_pieces > 1000:
+                st.status = "stalled"
+                st.message = f"no progress at u = {st.lam:.6g} mm after 1000 empty steps"
                 break
-            u, lam, delta, kappa, P_strut, F_ext = (
-                u_new,
-                lam_new,
-                delta_new,
-                kappa_new,
-                P_new,
-                F_new,
-            )
-            prev_active = inc.branch == Branch.SOFTENING
-            last_soft = np.zeros(m, dtype=bool)
-            last_soft[inc.kinks[inc.active]] = True
+            st.u, st.lam, st.kappa, st.F_ext, st.load = u_new, lam_new, kappa_new, F_new, load
+            delta, P_strut = delta_new, P_new
+            st.prev_active = inc.branch == Branch.SOFTENING
+            st.last_soft = np.zeros(m, dtype=bool)
+            st.last_soft[inc.kinks[inc.active]] = True
             moving = np.abs(r) > ztol
-            rate_sign = np.where(moving, np.sign(r).astype(np.int8), rate_sign).astype(np.int8)
+            st.rate_sign = np.where(moving, np.sign(r), st.rate_sign).astype(np.int8)
             # states (SPEC §6)
-            broken = kappa >= law.d_f
-            dam = law.damaged(kappa)
+            kappa = st.kappa
             new_states = np.where(
-                ~dam,
+                ~law.damaged(kappa),
                 StrutState.ELASTIC,
                 np.where(
-                    broken,
+                    kappa >= law.d_f,
                     StrutState.OPEN,
                     np.where(
                         inc.branch == Branch.SOFTENING, StrutState.SOFTENING, StrutState.UNLOADING
                     ),
                 ),
             ).astype(np.int8)
-            changed = np.flatnonzero(new_states != states)
-            states = new_states
-            if snapping and drive_control and inc.sign > 0 and lam >= lam_max:
-                snapping = False
-                W_dc = max(W_dc, W)  # the loop's energy stays in snap_energy
-            step_stable = inc.stable
-            step = record(delta, P_strut, load, res, n_ev)
-            step_stable = True
-            hist.add_state_changes(step, changed, states[changed])
-            if load > P_peak:
-                P_peak, u_peak, step_peak = load, lam, step
-                snaps.set_peak(snapshot(step, delta, P_strut))
-            snaps.offer(step, lambda s=step, d=delta, f=P_strut: snapshot(s, d, f))
+            changed = np.flatnonzero(new_states != st.states)
+            st.states = new_states
+            if st.snapping and drive_control and inc.sign > 0 and st.lam >= st.lam_max:
+                st.snapping = False
+            step = self._record(st, delta, load, res, n_ev, inc.stable)
+            hist.add_state_changes(step, changed, st.states[changed])
+            if load > st.P_peak:
+                st.P_peak, st.u_peak, st.step_peak = load, st.lam, step
+                st.snapshots.set_peak(self._snapshot(st, step, delta, P_strut))
+            st.snapshots.offer(step, lambda s=step, d=delta, f=P_strut: self._snapshot(st, s, d, f))
+            if on_step is not None:
+                on_step(st)
             if (
                 drive_control
-                and P_peak > 0
-                and step > step_peak
-                and load <= opt.stop_fraction * P_peak * (1 + 1e-9)
+                and st.P_peak > 0
+                and step > st.step_peak
+                and load <= opt.stop_fraction * st.P_peak * (1 + 1e-9)
             ):
-                status, message = "completed", f"load fell to {opt.stop_fraction:g} of the peak"
+                st.status = "completed"
+                st.message = f"load fell to {opt.stop_fraction:g} of the peak"
                 break
             if (
                 opt.max_displacement is not None
-                and lam >= opt.max_displacement * (1 - 1e-12)
-                and not snapping
+                and st.lam >= opt.max_displacement * (1 - 1e-12)
+                and not st.snapping
             ):
-                status, message = "completed", f"reached u = {opt.max_displacement:g} mm"
+                st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
                 break
             if m and np.all(kappa >= law.d_f) and drive_control:
-                status, message = "completed", "every strut is broken"
+                st.status, st.message = "completed", "every strut is broken"
                 break
-        last = hist.n_steps - 1
-        snaps.set_last(snapshot(last, delta, P_strut))
-        hist.snapshots = snaps.collect()
-        return RunOutcome(
-            history=hist,
-            status=status,
-            message=message,
-            u=u,
-            kappa=kappa,
-            extra_dissipation=extra,
-            n_factorizations=self.tangent.counters.n_factorizations,
-            n_solves=self.tangent.counters.n_solves,
-            n_releases=n_releases,
-            stats={"peak_load": P_peak, "u_at_peak": u_peak, "step_at_peak": float(step_peak)},
-        )
+            if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
+                self._sync_counters(st)
+                checkpoint(st)
+
+
+@dataclass
+class DriverState:
+    """Everything the driver needs to go on from a step: fields, history and counters.
+
+    Arrays are per strut (m) or per DOF; ``history`` and ``snapshots`` hold what was recorded
+    so far. A checkpoint writer saves all of it; :meth:`EventDriver.run` resumes from it.
+    """
+
+    u: FloatArray
+    kappa: FloatArray
+    extra: FloatArray  # work done on released (brittle) struts, N·mm
+    F_ext: FloatArray  # remaining force of struts being released, N
+    rate_sign: NDArray[np.int8]
+    prev_active: NDArray[np.bool_]
+    last_soft: NDArray[np.bool_]
+    states: NDArray[np.int8]
+    history: History
+    snapshots: _SnapshotKeeper
+    lam: float = 0.0
+    load: float = 0.0
+    W: float = 0.0  # external work along the path, N·mm
+    W_dc: float = 0.0  # work a displacement-controlled machine would do (drops at snaps)
+    lam_max: float = 0.0
+    P_peak: float = 0.0
+    u_peak: float = 0.0
+    step_peak: int = 0
+    n_releases: int = 0
+    snapping: bool = False
+    zero_pieces: int = 0
+    status: str = "running"
+    message: str = ""
+    n_factorizations: int = 0
+    n_solves: int = 0
+    s_ref: FloatArray | None = None
 
 
 class _SnapshotKeeper:

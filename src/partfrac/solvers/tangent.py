@@ -235,6 +235,12 @@ class LowRankTangent:
         self._W = np.zeros((self.Bf.shape[1], 0), order="F")
         self._H = np.zeros((0, 0))
 
+    def restore(self, s_ref: FloatArray, n_factorizations: int, n_solves: int) -> None:
+        """Rebuild the reference factor of a saved run (resume)."""
+        self._refactor(np.asarray(s_ref, dtype=np.float64).copy())
+        self.counters.n_factorizations = n_factorizations
+        self.counters.n_solves = n_solves
+
     @property
     def W(self) -> FloatArray:
         """``K_ref⁻¹ B_Uᵀ`` for the known struts (columns in ``members`` order; a view)."""
@@ -262,7 +268,12 @@ class LowRankTangent:
         new = np.unique(struts[self.pos[struts] < 0])
         if new.size == 0:
             return
-        Wn = self.F.solve(self.BfT[:, new].toarray())
+        # one column at a time: a multi-RHS solve rounds differently, and resuming a run must
+        # give the columns bit for bit whatever batches they were first computed in
+        cols = self.BfT[:, new].toarray()
+        Wn = np.empty_like(cols, order="F")
+        for j in range(new.size):  # a loop over the (few) struts newly involved, not all struts
+            Wn[:, j] = self.F.solve(cols[:, j])
         self.counters.n_solves += new.size
         old = self.members
         n_old = old.size
@@ -270,8 +281,17 @@ class LowRankTangent:
         self._grow(n_all)
         BW = self.Bf @ Wn  # every strut's elongation under the new columns: no row slicing
         H_nn = BW[new]
-        self._H[:n_old, n_old:n_all] = BW[old]
-        self._H[n_old:n_all, :n_old] = BW[old].T
+        # H_ef = ½(b_e·W_f + b_f·W_e): symmetric and independent of the order struts joined
+        H_on = BW[old]
+        if n_old:
+            # b_f·W_e for the old e: gather the few DOF rows of W that b_f touches
+            Bn = self.BfT[:, new].T.tocoo()
+            rows = self._W[Bn.col, :n_old] * Bn.data[:, None]
+            BnW = np.zeros((new.size, n_old))
+            np.add.at(BnW, Bn.row, rows)
+            H_on = 0.5 * (H_on + BnW.T)
+        self._H[:n_old, n_old:n_all] = H_on
+        self._H[n_old:n_all, :n_old] = H_on.T
         self._H[n_old:n_all, n_old:n_all] = 0.5 * (H_nn + H_nn.T)
         self._W[:, n_old:n_all] = Wn
         self.pos[new] = np.arange(n_old, n_all)

@@ -1,0 +1,195 @@
+"""The files of one run: ``curve.csv``, ``summary.json``, ``particles.csv`` and two figures.
+
+Every file is written atomically: to a temporary file in the target directory, then moved
+over the target with :func:`os.replace`, so a reader never sees a half-written file and an
+interrupted run leaves the previous file (if any) intact.
+
+``curve.csv`` has one row per converged step and one header line naming the columns:
+``u`` (load-point displacement, mm) and ``P`` (load, N) first, then the other columns of
+:data:`partfrac.results.history.STEP_COLUMNS` in their order, at full precision (``%.17g``).
+``summary.json`` is :meth:`partfrac.results.result.Result.summary` as indented JSON, with
+NaN and infinities written as ``null``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import secrets
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from partfrac.geometry.particles import Particles
+from partfrac.io.particles_csv import write_particles_csv
+from partfrac.results.history import STEP_COLUMNS
+
+if TYPE_CHECKING:
+    from partfrac.results.result import Result
+
+__all__ = ["atomic_path", "curve_columns", "write_curve_csv", "write_run", "write_summary_json"]
+
+#: File names written by :func:`write_run`, by role.
+RUN_FILES: dict[str, str] = {
+    "curve": "curve.csv",
+    "summary": "summary.json",
+    "particles": "particles.csv",
+    "curve_plot": "curve.png",
+    "cracks_plot": "cracks.png",
+}
+
+
+def curve_columns() -> list[str]:
+    """Column names of ``curve.csv``: ``u``, ``P``, then the other step columns in order."""
+    return ["u", "P", *(k for k in STEP_COLUMNS if k not in ("u", "P"))]
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """A fresh temporary path next to ``path``, moved over ``path`` if the block succeeds.
+
+    The temporary file is created with mode 0o666 less the umask (like an ordinary file),
+    and removed if the block fails.
+    """
+    for _ in range(100):
+        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(6)}.tmp{path.suffix}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        break
+    else:  # pragma: no cover - 100 collisions of 48 random bits
+        raise FileExistsError(f"{path}: could not create a temporary file next to it")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_curve_csv(path: str | os.PathLike[str], result: Result) -> Path:
+    """Write the step table of ``result`` to ``path`` as CSV.
+
+    Parameters
+    ----------
+    path
+        File to write (replaced atomically if it exists).
+    result
+        A finished run. Columns: ``u`` (mm), ``P`` (N), then the other ``STEP_COLUMNS``
+        (energies in N·mm, counts, relative errors), one row per step, ``%.17g``.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    path = Path(path)
+    table = result.history.table()
+    names = curve_columns()
+    data = np.column_stack([np.asarray(table[k], dtype=np.float64) for k in names])
+    with atomic_path(path) as tmp:
+        np.savetxt(
+            tmp,
+            data.reshape(-1, len(names)),
+            fmt="%.17g",
+            delimiter=",",
+            header=",".join(names),
+            comments="",
+        )
+    return path
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays as Python numbers and lists, NaN/inf as None."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return jsonable(value.item())
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    return str(value)
+
+
+def write_summary_json(path: str | os.PathLike[str], result: Result) -> Path:
+    """Write ``result.summary()`` to ``path`` as indented JSON (NaN and ±inf as ``null``).
+
+    Returns
+    -------
+    Path
+        The file written (replaced atomically if it existed).
+    """
+    path = Path(path)
+    text = json.dumps(jsonable(result.summary()), indent=2, allow_nan=False)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text + "\n", encoding="utf-8")
+    return path
+
+
+def _out_dir(out_dir: str | os.PathLike[str]) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(
+            f"out: expected a directory for the run files, got the existing file {out}"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def write_run(
+    out_dir: str | os.PathLike[str], result: Result, particles: Particles
+) -> dict[str, Path]:
+    """Write every file of a run into ``out_dir`` (created if needed).
+
+    Parameters
+    ----------
+    out_dir
+        Directory of the run; must not be an existing regular file. Files already there
+        with the same names are replaced.
+    result
+        The finished run.
+    particles
+        The full generated configuration (mm), including the particles removed from the
+        mechanical system; written to ``particles.csv`` and drawn (removed ones grey).
+
+    Returns
+    -------
+    dict
+        The path of each file, by role: ``curve`` (``curve.csv``), ``summary``
+        (``summary.json``), ``particles`` (``particles.csv``), ``curve_plot``
+        (``curve.png``) and ``cracks_plot`` (``cracks.png``).
+
+    Raises
+    ------
+    ValueError
+        If ``out_dir`` is an existing file.
+    """
+    if not isinstance(particles, Particles):
+        raise TypeError(f"particles: expected partfrac.geometry.Particles, got {type(particles)!r}")
+    from partfrac.plots.cracks import plot_cracks
+    from partfrac.plots.curve import plot_curve
+
+    out = _out_dir(out_dir)
+    paths = {role: out / name for role, name in RUN_FILES.items()}
+    write_curve_csv(paths["curve"], result)
+    write_summary_json(paths["summary"], result)
+    with atomic_path(paths["particles"]) as tmp:
+        write_particles_csv(tmp, particles)
+    with atomic_path(paths["curve_plot"]) as tmp:
+        plot_curve(result, tmp)
+    with atomic_path(paths["cracks_plot"]) as tmp:
+        plot_cracks(result, tmp, particles=particles)
+    return paths
