@@ -267,6 +267,69 @@ def _indirect_candidate(
     return PathSolution(np.maximum(z, 0.0), sign, n_neg)
 
 
+def _violation(M: FloatArray, b: FloatArray, A: NDArray[np.bool_]) -> float:
+    """How far the active set ``A`` is from a consistent path increment (0 when consistent)."""
+    idx = np.flatnonzero(A)
+    if idx.size == 0:
+        return np.inf
+    try:
+        x = np.linalg.solve(M[np.ix_(idx, idx)], b[idx])
+    except np.linalg.LinAlgError:
+        return np.inf
+    total = float(x.sum())
+    if not np.isfinite(total) or total == 0.0:
+        return np.inf
+    sign = 1.0 if total > 0 else -1.0
+    z = np.zeros(b.shape[0])
+    z[idx] = sign * x
+    y = M @ z - sign * b
+    scale = max(float(np.abs(z).max()), 1e-300)
+    yscale = max(float(np.abs(y).max()), float(np.abs(b).max()), 1e-300)
+    return float(np.maximum(-z[idx], 0.0).sum() / scale + np.maximum(-y[~A], 0.0).sum() / yscale)
+
+
+def _best_first(
+    M: FloatArray, b: FloatArray, prefer: NDArray[np.bool_], tol: float, budget: int = 4000
+) -> list[PathSolution]:
+    """Best-first search over active sets by single additions and removals, guided by the
+    violation, from ``prefer`` (and from the single most loaded strut)."""
+    import heapq
+
+    n = b.shape[0]
+    starts = [prefer.copy()]
+    one = np.zeros(n, dtype=bool)
+    one[int(np.argmax(np.abs(b)))] = True
+    starts.append(one)
+    heap: list[tuple[float, int, bytes]] = []
+    seen: set[bytes] = set()
+    count = 0
+    for A in starts:
+        if A.any() and A.tobytes() not in seen:
+            seen.add(A.tobytes())
+            heapq.heappush(heap, (_violation(M, b, A), count, A.tobytes()))
+            count += 1
+    found: list[PathSolution] = []
+    while heap and count < budget:
+        v, _, key = heapq.heappop(heap)
+        A = np.frombuffer(key, dtype=bool).copy()
+        if v <= 0.0:
+            sol = _indirect_candidate(M, b, A, tol)
+            if sol is not None:
+                found.append(sol)
+                if sol.n_negative <= 1:
+                    break
+        for j in range(n):  # neighbours of this set: a loop over the few kink struts
+            B = A.copy()
+            B[j] = not B[j]
+            kb = B.tobytes()
+            if not B.any() or kb in seen:
+                continue
+            seen.add(kb)
+            heapq.heappush(heap, (_violation(M, b, B), count, kb))
+            count += 1
+    return found
+
+
 def solve_indirect(
     M: FloatArray,
     b: FloatArray,
@@ -279,10 +342,10 @@ def solve_indirect(
     branch): ``z ≥ 0``, ``y = M z − s b ≥ 0``, ``zᵀy = 0`` with the control's sign ``s`` free.
 
     ``b = Σ r₀`` (the kink struts' base-tangent rates per unit control). The active set is
-    searched among every subset for small problems (else grown from ``prefer``, the struts
-    that were softening). Preference: a snapback (``s = −1``) with one negative pivot, then an
-    unstable forward branch (``s = +1``, one negative pivot); among equals, the one that keeps
-    most of ``prefer`` active. None if nothing consistent is found.
+    searched among every subset for small problems, else best-first from ``prefer`` (the
+    struts that were softening). Preference: a snapback (``s = −1``) with one negative
+    pivot, then an unstable forward branch (``s = +1``, one negative pivot); among equals,
+    the one that keeps most of ``prefer`` active. None if nothing consistent is found.
     """
     n = b.shape[0]
     cands: list[tuple[tuple[int, int, int], PathSolution]] = []
@@ -298,35 +361,8 @@ def solve_indirect(
             if sol is not None:
                 cands.append((rank(sol), sol))
     else:
-        A = prefer.copy()
-        if not A.any():
-            A[int(np.argmax(b))] = True
-        seen: set[bytes] = set()
-        for _ in range(4 * n + 4):
-            key = A.tobytes()
-            if key in seen:
-                break
-            seen.add(key)
-            sol = _indirect_candidate(M, b, A, tol)
-            if sol is not None:
-                cands.append((rank(sol), sol))
-                break
-            idx = np.flatnonzero(A)
-            try:
-                x = np.linalg.solve(M[np.ix_(idx, idx)], b[idx])
-            except np.linalg.LinAlgError:
-                break
-            sign = 1 if x.sum() > 0 else -1
-            z = np.zeros(n)
-            z[idx] = sign * x
-            if np.any(z[idx] < 0) and idx.size > 1:
-                A[idx[np.argmin(z[idx])]] = False
-                continue
-            y = M @ z - sign * b
-            viol = ~A & (y < 0)
-            if not viol.any():
-                break
-            A[int(np.flatnonzero(viol)[np.argmin(y[viol])])] = True
+        for sol in _best_first(M, b, prefer, tol):
+            cands.append((rank(sol), sol))
     good = [c for c in cands if c[0][0] < 2]
     if not good:
         return None

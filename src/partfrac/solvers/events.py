@@ -376,7 +376,13 @@ class EventDriver:
             and resume.s_ref is not None
             and isinstance(self.tangent, LowRankTangent)
         ):
-            self.tangent.restore(resume.s_ref, resume.n_factorizations, resume.n_solves)
+            self.tangent.restore(
+                resume.s_ref,
+                resume.tangent_members,
+                resume.tangent_batches.tolist(),
+                resume.n_factorizations,
+                resume.n_solves,
+            )
         try:
             self._loop(st, on_step, checkpoint, checkpoint_every)
         finally:
@@ -409,7 +415,10 @@ class EventDriver:
     def _sync_counters(self, st: DriverState) -> None:
         st.n_factorizations = self.tangent.counters.n_factorizations
         st.n_solves = self.tangent.counters.n_solves
-        st.s_ref = getattr(self.tangent, "s_ref", None)
+        if isinstance(self.tangent, LowRankTangent):
+            st.s_ref = self.tangent.s_ref.copy()
+            st.tangent_members = self.tangent.members.copy()
+            st.tangent_batches = np.asarray(self.tangent.batches, dtype=np.int64)
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
         self,
@@ -628,7 +637,9 @@ class DriverState:
     message: str = ""
     n_factorizations: int = 0
     n_solves: int = 0
-    s_ref: FloatArray | None = None
+    s_ref: FloatArray | None = None  # low-rank path: the factored reference stiffnesses
+    tangent_members: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    tangent_batches: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 class _SnapshotKeeper:

@@ -64,6 +64,33 @@ class Factor:
         return np.asarray(self._solve(b))
 
 
+class Factorizer:
+    """Factors matrices of one fixed sparsity pattern, reusing the symbolic analysis (the fill
+    reducing ordering and the elimination tree) after the first (CHOLMOD); SuperLU and the
+    iterative method redo theirs each time."""
+
+    def __init__(self, method: str = "auto") -> None:
+        self.method = resolve_method(method)
+        self._symbolic: Any = None
+
+    def factor(self, K: sp.spmatrix) -> Factor:
+        if self.method != "cholmod":
+            return factorize(K, self.method)
+        from sksparse.cholmod import CholmodError, analyze
+
+        Kc = sp.csc_matrix(K)
+        try:
+            if self._symbolic is None:
+                self._symbolic = analyze(Kc)
+            fac = self._symbolic.cholesky(Kc)
+        except CholmodError as exc:
+            raise SingularStiffnessError(
+                f"stiffness matrix is not positive definite: {exc}"
+            ) from exc
+        d = fac.D()
+        return Factor(fac, "cholmod", 0, float(np.abs(d).min()), float(np.abs(d).max()))
+
+
 def resolve_method(method: str) -> str:
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")

@@ -29,7 +29,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from partfrac.solvers.linear import Factor, factorize
+from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.linear import Factor, Factorizer
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -150,10 +151,11 @@ class DirectTangent:
         self.ghost = GHOST * np.asarray(self.BfT.multiply(self.BfT) @ S).ravel()
         self.method = method
         self.counters = Counters()
+        self.assembler = Assembler(Bf)
+        self.factorizer = Factorizer(method)
 
     def base(self, k_base: FloatArray) -> BaseSystem:
-        K = (self.BfT @ sp.diags(k_base) @ self.Bf + sp.diags(self.ghost)).tocsc()
-        F = factorize(K, self.method)
+        F = self.factorizer.factor(self.assembler.assemble(k_base, self.ghost))
         self.counters.n_factorizations += 1
         return _DirectBase(F, k_base, self.Bf, self.BfT, self.counters)
 
@@ -222,22 +224,38 @@ class LowRankTangent:
         self.max_rank = int(max_rank)
         self.counters = Counters()
         self.m = Bf.shape[0]
+        self.assembler = Assembler(Bf)
+        self.factorizer = Factorizer(method)
         self._refactor(S.copy())
 
     def _refactor(self, s_ref: FloatArray) -> None:
         self.s_ref = s_ref
-        K = (self.BfT @ sp.diags(s_ref) @ self.Bf).tocsc()
-        self.F = factorize(K, self.method)
+        self.F = self.factorizer.factor(self.assembler.assemble(s_ref))
         self.counters.n_factorizations += 1
         self.pos = np.full(self.m, -1, dtype=np.int64)
         self.members = np.zeros(0, dtype=np.int64)
         self._cap = 0
+        self.batches: list[int] = []  # sizes of the ensure() batches, in order (for resume)
         self._W = np.zeros((self.Bf.shape[1], 0), order="F")
         self._H = np.zeros((0, 0))
 
-    def restore(self, s_ref: FloatArray, n_factorizations: int, n_solves: int) -> None:
-        """Rebuild the reference factor of a saved run (resume)."""
+    def restore(
+        self,
+        s_ref: FloatArray,
+        members: IntArray,
+        batches: list[int],
+        n_factorizations: int,
+        n_solves: int,
+    ) -> None:
+        """Rebuild the state of a saved run (resume): the reference factor, then the columns in
+        the batches they were first computed in, so that every later result is bit for bit
+        that of the uninterrupted run (a multi-column solve rounds differently from single
+        columns)."""
         self._refactor(np.asarray(s_ref, dtype=np.float64).copy())
+        start = 0
+        for size in batches:
+            self.ensure(np.asarray(members[start : start + size], dtype=np.int64))
+            start += size
         self.counters.n_factorizations = n_factorizations
         self.counters.n_solves = n_solves
 
@@ -268,12 +286,7 @@ class LowRankTangent:
         new = np.unique(struts[self.pos[struts] < 0])
         if new.size == 0:
             return
-        # one column at a time: a multi-RHS solve rounds differently, and resuming a run must
-        # give the columns bit for bit whatever batches they were first computed in
-        cols = self.BfT[:, new].toarray()
-        Wn = np.empty_like(cols, order="F")
-        for j in range(new.size):  # a loop over the (few) struts newly involved, not all struts
-            Wn[:, j] = self.F.solve(cols[:, j])
+        Wn = np.asfortranarray(self.F.solve(self.BfT[:, new].toarray()))
         self.counters.n_solves += new.size
         old = self.members
         n_old = old.size
@@ -281,21 +294,13 @@ class LowRankTangent:
         self._grow(n_all)
         BW = self.Bf @ Wn  # every strut's elongation under the new columns: no row slicing
         H_nn = BW[new]
-        # H_ef = ½(b_e·W_f + b_f·W_e): symmetric and independent of the order struts joined
-        H_on = BW[old]
-        if n_old:
-            # b_f·W_e for the old e: gather the few DOF rows of W that b_f touches
-            Bn = self.BfT[:, new].T.tocoo()
-            rows = self._W[Bn.col, :n_old] * Bn.data[:, None]
-            BnW = np.zeros((new.size, n_old))
-            np.add.at(BnW, Bn.row, rows)
-            H_on = 0.5 * (H_on + BnW.T)
-        self._H[:n_old, n_old:n_all] = H_on
-        self._H[n_old:n_all, :n_old] = H_on.T
+        self._H[:n_old, n_old:n_all] = BW[old]
+        self._H[n_old:n_all, :n_old] = BW[old].T
         self._H[n_old:n_all, n_old:n_all] = 0.5 * (H_nn + H_nn.T)
         self._W[:, n_old:n_all] = Wn
         self.pos[new] = np.arange(n_old, n_all)
         self.members = np.concatenate([old, new])
+        self.batches.append(int(new.size))
 
     def operator_stiffness(self, k: FloatArray) -> FloatArray:
         """Strut stiffnesses of the factored operator: zero (open) ones replaced by a residual
