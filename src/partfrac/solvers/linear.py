@@ -16,6 +16,10 @@ Methods
     scipy's SuperLU in symmetric mode without pivoting (``diag_pivot_thresh=0``): always
     available; the factor is then ``LDLᵀ`` up to scaling, and the signs of ``U``'s diagonal
     give the inertia (Sylvester), reported as ``n_negative``.
+``amg``
+    No factor: conjugate gradients preconditioned by smoothed-aggregation algebraic multigrid
+    (pyamg), each solve to a relative residual of 1e-13. For systems whose factor does not
+    fit in memory (large 3D networks); slower per solve than a factor where one fits.
 ``auto``
     ``cholmod`` when importable, else ``superlu``.
 """
@@ -30,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-METHODS = ("auto", "cholmod", "superlu")
+METHODS = ("auto", "cholmod", "superlu", "amg")
 
 
 class SingularStiffnessError(RuntimeError):
@@ -91,6 +95,59 @@ class Factorizer:
         return Factor(fac, "cholmod", 0, float(np.abs(d).min()), float(np.abs(d).max()))
 
 
+@dataclass
+class _AMGSolve:
+    K: sp.csr_matrix
+    ml: Any
+    rtol: float = 1e-13
+    maxiter: int = 1000
+    iterations: int = 0
+
+    def _one(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        from scipy.sparse.linalg import cg
+
+        nb = float(np.linalg.norm(b))
+        if nb == 0.0:
+            return np.zeros_like(b)
+        count = [0]
+
+        def cb(_: object) -> None:
+            count[0] += 1
+
+        x, info = cg(
+            self.K,
+            b,
+            rtol=self.rtol,
+            atol=0.0,
+            maxiter=self.maxiter,
+            M=self.ml.aspreconditioner(cycle="V"),
+            callback=cb,
+        )
+        self.iterations += count[0]
+        if info != 0:
+            raise SingularStiffnessError(
+                f"AMG-preconditioned CG did not reach rtol={self.rtol:g} in {self.maxiter} "
+                "iterations (singular or badly conditioned stiffness)"
+            )
+        return np.asarray(x)
+
+    def __call__(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        if b.ndim == 1:
+            return self._one(b)
+        return np.column_stack([self._one(b[:, j]) for j in range(b.shape[1])])
+
+
+def _amg_factor(K: sp.spmatrix) -> Factor:
+    try:
+        import pyamg
+    except ImportError as exc:  # pragma: no cover - pyamg is a dependency of the iterative path
+        raise ValueError("method: 'amg' needs pyamg (pip install pyamg)") from exc
+    Kr = sp.csr_matrix(K)
+    ml = pyamg.smoothed_aggregation_solver(Kr, symmetry="hermitian", max_coarse=200)
+    d = Kr.diagonal()
+    return Factor(_AMGSolve(Kr, ml), "amg", 0, float(np.abs(d).min()), float(np.abs(d).max()))
+
+
 def resolve_method(method: str) -> str:
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
@@ -111,6 +168,8 @@ def factorize(K: sp.spmatrix, method: str = "superlu") -> Factor:
     definite matrices only).
     """
     method = resolve_method(method)
+    if method == "amg":
+        return _amg_factor(K)
     Kc = sp.csc_matrix(K)
     if method == "cholmod":
         from sksparse.cholmod import CholmodError, cholesky
