@@ -68,6 +68,23 @@ class Factor:
         return np.asarray(self._solve(b))
 
 
+def _cholmod(make: Any, Kc: sp.csc_matrix) -> Any:
+    """Run a CHOLMOD step (``analyze`` or a factorization); a failure is a singular matrix."""
+    from sksparse.cholmod import CholmodError
+    from sksparse.cholmod import Factor as CholmodFactor
+
+    try:
+        out = make(Kc)
+    except CholmodError as exc:
+        raise SingularStiffnessError(f"stiffness matrix is not positive definite: {exc}") from exc
+    if make.__name__ == "analyze":
+        return out
+    if not isinstance(out, CholmodFactor):  # pragma: no cover - defensive
+        raise SingularStiffnessError("CHOLMOD returned no factor")
+    d = out.D()
+    return Factor(out, "cholmod", 0, float(np.abs(d).min()), float(np.abs(d).max()))
+
+
 class Factorizer:
     """Factors matrices of one fixed sparsity pattern, reusing the symbolic analysis (the fill
     reducing ordering and the elimination tree) after the first (CHOLMOD); SuperLU and the
@@ -80,19 +97,12 @@ class Factorizer:
     def factor(self, K: sp.spmatrix) -> Factor:
         if self.method != "cholmod":
             return factorize(K, self.method)
-        from sksparse.cholmod import CholmodError, analyze
+        from sksparse.cholmod import analyze
 
         Kc = sp.csc_matrix(K)
-        try:
-            if self._symbolic is None:
-                self._symbolic = analyze(Kc)
-            fac = self._symbolic.cholesky(Kc)
-        except CholmodError as exc:
-            raise SingularStiffnessError(
-                f"stiffness matrix is not positive definite: {exc}"
-            ) from exc
-        d = fac.D()
-        return Factor(fac, "cholmod", 0, float(np.abs(d).min()), float(np.abs(d).max()))
+        if self._symbolic is None:
+            self._symbolic = _cholmod(analyze, Kc)
+        return _cholmod(self._symbolic.cholesky, Kc)
 
 
 @dataclass
@@ -172,16 +182,9 @@ def factorize(K: sp.spmatrix, method: str = "superlu") -> Factor:
         return _amg_factor(K)
     Kc = sp.csc_matrix(K)
     if method == "cholmod":
-        from sksparse.cholmod import CholmodError, cholesky
+        from sksparse.cholmod import cholesky
 
-        try:
-            fac = cholesky(Kc)
-        except CholmodError as exc:
-            raise SingularStiffnessError(
-                f"stiffness matrix is not positive definite: {exc}"
-            ) from exc
-        d = fac.D()
-        return Factor(fac, "cholmod", 0, float(np.abs(d).min()), float(np.abs(d).max()))
+        return _cholmod(cholesky, Kc)
     from scipy.sparse.linalg import splu
 
     try:

@@ -3,20 +3,78 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from partfrac.loading.problem import Problem
 from partfrac.results.result import Result
-from partfrac.solvers.events import EventDriver, SolverOptions
+from partfrac.solvers.events import DriverState, EventDriver, RunOutcome, SolverOptions
+
+#: Hook called with the driver's state (after a step, or at a checkpoint).
+StateHook = Callable[[DriverState], None]
+
+
+def _finished(state: DriverState) -> RunOutcome:
+    """The outcome of a state whose run had already ended (its final checkpoint): nothing is
+    left to do, so the driver is not called (it would take one more step)."""
+    hist = state.history
+    hist.snapshots = state.snapshots.collect()
+    return RunOutcome(
+        history=hist,
+        status=state.status,
+        message=state.message,
+        u=state.u,
+        kappa=state.kappa,
+        extra_dissipation=state.extra,
+        n_factorizations=state.n_factorizations,
+        n_solves=state.n_solves,
+        n_releases=state.n_releases,
+        stats={
+            "peak_load": state.P_peak,
+            "u_at_peak": state.u_peak,
+            "step_at_peak": float(state.step_peak),
+        },
+    )
 
 
 def solve(
-    problem: Problem, options: SolverOptions | None = None, parameters: dict[str, Any] | None = None
+    problem: Problem,
+    options: SolverOptions | None = None,
+    parameters: dict[str, Any] | None = None,
+    *,
+    on_step: StateHook | None = None,
+    checkpoint: StateHook | None = None,
+    checkpoint_every: int = 50,
+    resume: DriverState | None = None,
 ) -> Result:
-    """Solve ``problem`` to the stop rule of ``options``; return the :class:`Result`."""
+    """Solve ``problem`` to the stop rule of ``options``; return the :class:`Result`.
+
+    Parameters
+    ----------
+    problem, options, parameters
+        The loaded system, the driver's options and the parameters recorded in the result.
+    on_step
+        Called with the :class:`~partfrac.solvers.events.DriverState` after every step
+        (progress display).
+    checkpoint
+        Called with the state every ``checkpoint_every`` steps and once at the end (a
+        checkpoint writer, see :mod:`partfrac.io.checkpoint`).
+    resume
+        A saved state of the same problem and options: go on from it. The result equals
+        that of an uninterrupted run. A state whose run had already ended (status other
+        than ``running``) is turned into its result directly.
+    """
     options = SolverOptions() if options is None else options
     t0 = time.perf_counter()
-    out = EventDriver(problem, options).run()
+    if resume is not None and resume.status != "running":
+        out = _finished(resume)
+    else:
+        out = EventDriver(problem, options).run(
+            resume=resume,
+            on_step=on_step,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
+        )
     wall = time.perf_counter() - t0
     params = dict(parameters or {})
     params.setdefault("depth", problem.description.get("depth", 1.0))
