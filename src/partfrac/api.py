@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from partfrac.results.result import Result
-from partfrac.solvers.events import SolverOptions
-from partfrac.solvers.run import solve
+from partfrac.solvers.events import DriverState, SolverOptions
+from partfrac.solvers.run import StateHook, solve
 from partfrac.specimens.tension import Specimen, direct_tension
 
 
@@ -18,6 +18,10 @@ def run(
     max_step: float | None = None,
     tol: float = 1e-10,
     allow_snapback: bool = True,
+    on_step: StateHook | None = None,
+    checkpoint: StateHook | None = None,
+    checkpoint_every: int = 50,
+    resume: DriverState | None = None,
     **solver_options: Any,
 ) -> Result:
     """Load ``specimen`` under displacement control until the stop rule.
@@ -34,6 +38,19 @@ def run(
         Relative residual tolerance.
     allow_snapback
         Follow the equilibrium path through snapbacks (recorded with ``snapping = 1``).
+    on_step
+        Called with the driver's state after every step (e.g.
+        :class:`partfrac.io.progress.Progress`).
+    checkpoint, checkpoint_every
+        Called with the state every ``checkpoint_every`` steps and at the end (e.g.
+        :class:`partfrac.io.checkpoint.CheckpointWriter`).
+    resume
+        A state saved by ``checkpoint`` for this specimen and these options (e.g. read by
+        :func:`partfrac.io.checkpoint.read_checkpoint`): continue from it; the result equals
+        an uninterrupted run's.
+    solver_options
+        Further :class:`partfrac.solvers.events.SolverOptions` (``linear``, ``max_rank``,
+        ``factorization``, ``max_steps``, ``snapshot_limit``).
     """
     options = SolverOptions(
         stop_fraction=stop_fraction,
@@ -43,7 +60,15 @@ def run(
         allow_snapback=allow_snapback,
         **solver_options,
     )
-    return solve(specimen.problem, options, specimen.parameters)
+    return solve(
+        specimen.problem,
+        options,
+        specimen.parameters,
+        on_step=on_step,
+        checkpoint=checkpoint,
+        checkpoint_every=checkpoint_every,
+        resume=resume,
+    )
 
 
 __all__ = ["Result", "Specimen", "direct_tension", "run"]

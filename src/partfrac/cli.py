@@ -1,26 +1,41 @@
-"""The ``partfrac`` command: generate particle configurations and run direct-tension tests.
+"""The ``partfrac`` command: generate particles, run tests and the paper's studies.
 
 ::
 
     partfrac generate --specimen 1A --seed 0 --out particles.csv
     partfrac tension --specimen 1A --seed 0 --out runs/1A
     partfrac tension --particles particles.csv --depth 36 --length 96 --out runs/mine
+    partfrac elastic --specimen 3A --seed 0 --out runs/elastic_3A
+    partfrac size-effect --test tension --sizes 1A 2A 3A --seeds 0 1 2 3 --out runs/size
+    partfrac size-effect --table strengths.csv --out runs/fit
+    partfrac paper --out runs/paper --quick
+    partfrac run case.toml                  # any of the above from a TOML run file
+    partfrac run --resume runs/1A           # finish a run that was stopped
+    partfrac run --dump-config case.toml    # the resolved configuration, every default
+
+Every command builds a checked :class:`partfrac.config.RunConfig` (from its flags, or from
+the TOML file) and runs it, so the flags and the run-file keys are the same settings.
 
 Units: mm, N, MPa, N/mm. Exit codes: 0 for a completed run, 1 for a run that stopped
-before its stop rule (the files are still written), 2 for bad input (one line on stderr).
+before its stop rule (the files are still written) or a size-effect fit that failed, 2 for
+bad input (one line ``partfrac: error: ...`` on stderr), 130 if interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
+
+if TYPE_CHECKING:
+    from partfrac.config import RunConfig
+    from partfrac.specimens.tension import Specimen
 
 __all__ = ["main"]
 
-#: Core argument names and the command-line flags that set them, for error messages.
+#: Argument and run-file key names and the command-line flags that set them, for messages.
 FLAG_OF: dict[str, str] = {
     "G_f": "--Gf",
     "f_t": "--ft",
@@ -37,12 +52,28 @@ FLAG_OF: dict[str, str] = {
     "unloading": "--unloading",
     "name": "--specimen",
     "specimen": "--specimen",
+    "seed": "--seed",
+    "particles": "--particles",
     "depth": "--depth",
     "length": "--length",
     "depth/length": "--depth/--length",
     "lengths": "--length/--depth",
     "out": "--out",
+    "dir": "--out",
+    "vtk_steps": "--vtk-steps",
+    "checkpoint_every": "--checkpoint-every",
+    "test": "--test",
+    "sizes": "--sizes",
+    "seeds": "--seeds",
+    "table": "--table",
+    "d_a": "--d-a",
+    "f_u": "--f-u",
+    "quick": "--quick",
 }
+
+#: Files of a run's directory that are only there to resume it.
+CONFIG_FILE = "config.toml"
+CHECKPOINT_FILE = "checkpoint.npz"
 
 
 class InputError(ValueError):
@@ -67,51 +98,25 @@ def _seed(text: str) -> int:
     return value
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="partfrac",
-        description=(
-            "Random particle model of fracture of concrete (Bažant et al. 1990). "
-            "Units: mm, N, MPa, N/mm."
-        ),
-    )
-    from partfrac import __version__
+def _count(text: str) -> int:
+    """A positive integer."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
-    parser.add_argument("--version", action="version", version=f"partfrac {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    gen = sub.add_parser(
-        "generate",
-        help="pack a paper specimen's particles and write them to a CSV file (x,y,r in mm)",
-        description="Random sequential addition of the paper's Table 1 gradation.",
-    )
-    gen.add_argument(
-        "--specimen",
-        default="1A",
-        help="paper specimen 1A-1D (36 x 96 mm), 2A-2B (72 x 192 mm) or 3A (144 x 384 mm); "
-        "default 1A",
-    )
-    gen.add_argument("--seed", type=_seed, default=0, help="seed of the packing (default 0)")
-    gen.add_argument(
-        "--out", required=True, help="CSV file to write, header x,y,r, mm (replaced if it exists)"
-    )
-    gen.add_argument("--quiet", action="store_true", help="print nothing on success")
-    gen.set_defaults(prepare=_generate)
-
-    ten = sub.add_parser(
-        "tension",
-        help="direct tension between rigid grips; writes curve.csv, summary.json, particles.csv, "
-        "curve.png, cracks.png",
-        description=(
-            "Load an unnotched specimen in direct tension under displacement control until the "
-            "load falls to --stop-fraction of the peak. Units: mm, N, MPa, N/mm."
-        ),
-    )
-    src = ten.add_mutually_exclusive_group()
+# ---------------------------------------------------------------------------- parser pieces
+def _add_specimen(p: argparse.ArgumentParser, what: str) -> None:
+    src = p.add_mutually_exclusive_group()
     src.add_argument(
         "--specimen",
         default=None,
-        help="paper specimen 1A-1D, 2A-2B or 3A (particles packed with --seed); default 1A",
+        help="paper specimen 1A-1D (36 x 96 mm), 2A-2B (72 x 192 mm) or 3A (144 x 384 mm), "
+        f"packed with --seed; default {what}",
     )
     src.add_argument(
         "--particles",
@@ -119,23 +124,25 @@ def _build_parser() -> argparse.ArgumentParser:
         default=None,
         help="CSV file of particles (header x,y,r, mm) instead of a paper specimen",
     )
-    ten.add_argument(
+    p.add_argument(
         "--seed", type=_seed, default=0, help="seed of the packing of --specimen (default 0)"
     )
-    ten.add_argument(
+    p.add_argument(
         "--depth",
         type=float,
         default=None,
         help="specimen depth d, mm, with --particles (default: the particles' extent in y)",
     )
-    ten.add_argument(
+    p.add_argument(
         "--length",
         type=float,
         default=None,
         help="specimen length L, mm, with --particles (default: the particles' extent in x)",
     )
-    ten.add_argument("--out", required=True, help="output directory (created if needed)")
-    mat = ten.add_argument_group("material and model")
+
+
+def _add_material(p: argparse.ArgumentParser) -> None:
+    mat = p.add_argument_group("material and model")
     mat.add_argument(
         "--Gf",
         type=float,
@@ -187,7 +194,19 @@ def _build_parser() -> argparse.ArgumentParser:
         help="width w of each rigid grip band at the ends, mm (default beta r_max, 9.9 mm for "
         "the paper's gradation)",
     )
-    run = ten.add_argument_group("solver")
+
+
+def _add_solver(p: argparse.ArgumentParser, *, displacement_only: bool = False) -> None:
+    run = p.add_argument_group("solver")
+    if displacement_only:
+        run.add_argument(
+            "--max-displacement",
+            type=float,
+            default=None,
+            help="end displacement of the elastic run, mm (default the paper's strain: "
+            "0.004 mm x L / 384 mm, exactly 0.004 mm on 3A)",
+        )
+        return
     run.add_argument(
         "--stop-fraction",
         type=float,
@@ -214,9 +233,206 @@ def _build_parser() -> argparse.ArgumentParser:
         default=1e-10,
         help="relative equilibrium residual accepted at the end of a step (default 1e-10)",
     )
-    ten.add_argument("--quiet", action="store_true", help="print no summary after the run")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="partfrac",
+        description=(
+            "Random particle model of fracture of concrete (Bažant et al. 1990). "
+            "Units: mm, N, MPa, N/mm."
+        ),
+    )
+    from partfrac import __version__
+
+    parser.add_argument("--version", action="version", version=f"partfrac {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    gen = sub.add_parser(
+        "generate",
+        help="pack a paper specimen's particles and write them to a CSV file (x,y,r in mm)",
+        description="Random sequential addition of the paper's Table 1 gradation.",
+    )
+    gen.add_argument(
+        "--specimen",
+        default="1A",
+        help="paper specimen 1A-1D (36 x 96 mm), 2A-2B (72 x 192 mm) or 3A (144 x 384 mm); "
+        "default 1A",
+    )
+    gen.add_argument("--seed", type=_seed, default=0, help="seed of the packing (default 0)")
+    gen.add_argument(
+        "--out", required=True, help="CSV file to write, header x,y,r, mm (replaced if it exists)"
+    )
+    gen.add_argument("--quiet", action="store_true", help="print nothing on success")
+    gen.set_defaults(prepare=_generate)
+
+    ten = sub.add_parser(
+        "tension",
+        help="direct tension between rigid grips; writes curve.csv, summary.json, "
+        "particles.csv, history.h5, curve.png, cracks.png, vtk/",
+        description=(
+            "Load an unnotched specimen in direct tension under displacement control until the "
+            "load falls to --stop-fraction of the peak. Units: mm, N, MPa, N/mm. A stopped run "
+            "goes on with: partfrac run --resume DIR."
+        ),
+    )
+    _add_specimen(ten, "1A")
+    ten.add_argument("--out", required=True, help="output directory (created if needed)")
+    _add_material(ten)
+    _add_solver(ten)
+    _add_output(ten)
+    ten.add_argument(
+        "--quiet", action="store_true", help="no progress display and no summary after the run"
+    )
     ten.set_defaults(prepare=_tension)
+
+    ela = sub.add_parser(
+        "elastic",
+        help="E and nu by the paper's regression (Fig. 11); writes summary.json, "
+        "elastic_regression.png",
+        description=(
+            "Load a specimen in direct tension by a small displacement (elastic range) and "
+            "regress the nodal displacements: E = sigma_x / eps_x, nu = -eps_y / eps_x. "
+            "Units: mm, N, MPa."
+        ),
+    )
+    _add_specimen(ela, "3A (the paper's)")
+    ela.add_argument("--out", required=True, help="output directory (created if needed)")
+    _add_material(ela)
+    _add_solver(ela, displacement_only=True)
+    ela.add_argument("--quiet", action="store_true", help="print nothing on success")
+    ela.set_defaults(prepare=_elastic)
+
+    siz = sub.add_parser(
+        "size-effect",
+        help="run sizes x seeds and fit Bažant's size effect law (Fig. 4), or fit a table "
+        "of (d, sigma_N); writes fit.json, regression.png, size_effect.png",
+        description=(
+            "Run every paper size with every seed and fit sigma_N = B f_u / sqrt(1 + d/d0) "
+            "by the regression Y = A X + C (X = d/d_a, Y = (f_u/sigma_N)^2); or, with "
+            "--table, fit your own (d, sigma_N) table. Units: mm, MPa."
+        ),
+    )
+    siz.add_argument(
+        "--test",
+        choices=["tension", "bend"],
+        default="tension",
+        help="test of the study: tension (direct tension); bend is not implemented yet",
+    )
+    siz.add_argument(
+        "--sizes",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="paper specimens giving the sizes (default 1A 2A 3A)",
+    )
+    siz.add_argument(
+        "--seeds",
+        nargs="+",
+        type=_seed,
+        default=None,
+        metavar="N",
+        help="packing seeds, each size run with each (default 0 1 2 3)",
+    )
+    siz.add_argument(
+        "--table",
+        type=Path,
+        default=None,
+        help="CSV with columns d (mm) and sigma_N (MPa) to fit instead of running",
+    )
+    siz.add_argument(
+        "--d-a",
+        type=float,
+        default=12.0,
+        help="maximum aggregate size d_a of X = d/d_a, mm (default 12)",
+    )
+    siz.add_argument(
+        "--f-u",
+        type=float,
+        default=None,
+        help="reference strength f_u of the law, MPa (default --ft, 3)",
+    )
+    siz.add_argument("--out", required=True, help="output directory (created if needed)")
+    _add_material(siz)
+    _add_solver(siz)
+    siz.add_argument("--quiet", action="store_true", help="print nothing on success")
+    siz.set_defaults(prepare=_size_effect)
+
+    pap = sub.add_parser(
+        "paper",
+        help="regenerate the paper's direct-tension study (Table 1, Figs. 3-11) and write "
+        "report.md",
+        description=(
+            "Runs 1A-1D, 2A-2B, 3A (or, with --quick, 1A, 1B, 2A, 3A) with the paper's "
+            "material, fits the size effect law, measures E and nu on 3A, draws the figures "
+            "and writes report.md beside the paper's numbers."
+        ),
+    )
+    pap.add_argument("--out", required=True, help="output directory (created if needed)")
+    pap.add_argument("--quick", action="store_true", help="the quick set: 1A, 1B, 2A, 3A")
+    pap.add_argument("--quiet", action="store_true", help="print nothing on success")
+    pap.set_defaults(prepare=_paper)
+
+    run = sub.add_parser(
+        "run",
+        help="run any command from a TOML run file; --resume a stopped run; --dump-config",
+        description=(
+            "Run the command of a TOML run file ([run] command = ...). Relative paths are "
+            "read from the file's folder; the output directory ([output] dir) must lie inside "
+            "that folder unless --out is given."
+        ),
+    )
+    run.add_argument("case", nargs="?", type=Path, default=None, help="the TOML run file")
+    run.add_argument(
+        "--out", default=None, help="output directory, instead of the file's [output] dir"
+    )
+    run.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="go on with the stopped run in DIR (its config.toml and checkpoint.npz)",
+    )
+    run.add_argument(
+        "--dump-config",
+        action="store_true",
+        help="print the resolved configuration (every key, with its default) as TOML and exit",
+    )
+    run.add_argument(
+        "--no-vtk", action="store_true", help="write no ParaView files (overrides [output] vtk)"
+    )
+    run.add_argument(
+        "--quiet", action="store_true", help="no progress display and no summary after the run"
+    )
+    run.set_defaults(prepare=_run)
     return parser
+
+
+def _add_output(p: argparse.ArgumentParser) -> None:
+    out = p.add_argument_group("output")
+    out.add_argument(
+        "--no-vtk", action="store_true", help="write no ParaView files (vtk/run.pvd, *.vtu)"
+    )
+    out.add_argument(
+        "--vtk-steps",
+        type=_count,
+        default=20,
+        help="evenly spaced steps written for ParaView, besides the peak and the last (default 20)",
+    )
+    out.add_argument(
+        "--checkpoint-every",
+        type=_count,
+        default=100,
+        help="write checkpoint.npz every this many steps, for partfrac run --resume (default 100)",
+    )
+
+
+# ---------------------------------------------------------------------------- messages
+def _flag(key: str) -> str:
+    """The flag of an argument or run-file key (``material.G_f`` -> ``--Gf``)."""
+    if key in FLAG_OF:
+        return FLAG_OF[key]
+    return FLAG_OF.get(key.rpartition(".")[2], key)
 
 
 def _flagged(message: str) -> str:
@@ -231,61 +447,37 @@ def _flagged(message: str) -> str:
 Job = Callable[[], int]
 
 
-def _generate(args: argparse.Namespace) -> Job:
-    """Check the input and pack the particles; the job writes the file."""
-    import numpy as np
+def _config(args: argparse.Namespace, data: dict[str, Any]) -> RunConfig:
+    """A checked configuration from the flags (errors name the flags)."""
+    from partfrac.config import config_from_dict
 
-    from partfrac.geometry import pack_random, paper_box, paper_gradation
-    from partfrac.io.particles_csv import write_particles_csv
-    from partfrac.io.run_files import atomic_path
-
-    out = Path(args.out)
-    if out.is_dir():
-        raise InputError(f"--out: expected a CSV file name, got the existing directory {out}")
-    if not out.parent.is_dir():
-        raise InputError(f"--out: the directory {out.parent} does not exist")
-    box = paper_box(args.specimen)
-    particles = pack_random(box, paper_gradation(args.specimen), np.random.default_rng(args.seed))
-
-    def job() -> int:
-        with atomic_path(out) as tmp:
-            write_particles_csv(tmp, particles)
-        if not args.quiet:
-            print(
-                f"partfrac generate: {particles.n_particles} particles of specimen "
-                f"{args.specimen.upper()} (seed {args.seed}, {box.length:g} x {box.depth:g} mm, "
-                f"area fraction {particles.volume_fraction:.3f}) -> {out}"
-            )
-        return 0
-
-    return job
-
-
-def _tension(args: argparse.Namespace) -> Job:
-    """Check the input and build the specimen; the job runs it and writes the files."""
-    import dataclasses
-
-    import numpy as np
-
-    import partfrac
-    from partfrac.geometry import Box
-    from partfrac.io.particles_csv import read_particles_csv
-    from partfrac.io.run_files import write_run
-    from partfrac.solvers.events import SolverOptions
-
+    clean = {
+        section: {k: v for k, v in keys.items() if v is not None} for section, keys in data.items()
+    }
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(
             f"--out: expected a directory for the run files, got the existing file {out}"
         )
-    solver = {
-        "stop_fraction": args.stop_fraction,
-        "max_displacement": args.max_displacement,
-        "max_step": args.max_step,
-        "tol": args.tol,
+    return config_from_dict(clean, out=out)
+
+
+def _specimen_flags(args: argparse.Namespace) -> dict[str, Any]:
+    if args.particles is None and (args.depth is not None or args.length is not None):
+        raise InputError(
+            "--depth/--length: only with --particles; a paper specimen has its own size"
+        )
+    return {
+        "name": args.specimen,
+        "seed": args.seed,
+        "particles": None if args.particles is None else str(args.particles),
+        "depth": args.depth,
+        "length": args.length,
     }
-    SolverOptions(**solver)  # validate before the (possibly long) packing
-    material: dict[str, Any] = {
+
+
+def _material_flags(args: argparse.Namespace) -> dict[str, Any]:
+    return {
         "G_f": args.Gf,
         "f_t": args.ft,
         "E_m": args.Em,
@@ -294,37 +486,272 @@ def _tension(args: argparse.Namespace) -> Job:
         "beta": args.beta,
         "gamma": args.gamma,
         "thickness": args.thickness,
-        "grip_width": args.grip_width,
     }
-    if args.particles is None:
-        if args.depth is not None or args.length is not None:
-            raise InputError(
-                "--depth/--length: only with --particles; a paper specimen has its own size"
-            )
-        specimen = partfrac.direct_tension(args.specimen or "1A", seed=args.seed, **material)
-    else:
+
+
+def _control_flags(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "stop_fraction": args.stop_fraction,
+        "max_displacement": args.max_displacement,
+        "max_step": args.max_step,
+        "tol": args.tol,
+    }
+
+
+# ---------------------------------------------------------------------------- building blocks
+def _material(cfg: RunConfig) -> dict[str, Any]:
+    """Keyword arguments of :func:`partfrac.specimens.direct_tension`: material and grips."""
+    return {**cfg["material"], "grip_width": cfg["loading"]["grip_width"]}
+
+
+def _particles_of(cfg: RunConfig) -> Any:
+    """The particles of ``[specimen]`` (file or packed gradation), or None for a paper one."""
+    import numpy as np
+
+    from partfrac.geometry import Box, Gradation, pack_random
+    from partfrac.io.particles_csv import read_particles_csv
+
+    s = cfg["specimen"]
+    depth, length = s["depth"], s["length"]
+    if s.get("particles") is not None:
         box = None
-        if args.depth is not None and args.length is not None:
-            box = Box(np.array([args.length, args.depth], dtype=np.float64))
-        particles = read_particles_csv(args.particles, box)
-        specimen = partfrac.direct_tension(
-            None,
-            seed=None,
-            particles=particles,
-            depth=args.depth,
-            length=args.length,
-            **material,
+        if depth is not None and length is not None:
+            box = Box(np.array([length, depth], dtype=np.float64))
+        return read_particles_csv(s["particles"], box)
+    if s["diameters"] is not None:
+        box = Box(np.array([length, depth], dtype=np.float64))
+        if s["fractions"] is not None:
+            gradation = Gradation.from_fractions(s["diameters"], s["fractions"], box)
+        else:
+            gradation = Gradation(np.asarray(s["diameters"]), np.asarray(s["counts"]))
+        return pack_random(box, gradation, np.random.default_rng(s["seed"]))
+    return None
+
+
+def _specimen(cfg: RunConfig) -> Specimen:
+    """The specimen of ``cfg`` (its ``[specimen]``, ``[material]`` and ``[loading]``)."""
+    import dataclasses
+
+    import partfrac
+
+    s = cfg["specimen"]
+    particles = _particles_of(cfg)
+    if particles is None:
+        return partfrac.direct_tension(s["name"], seed=s["seed"], **_material(cfg))
+    from_file = s["particles"] is not None
+    spec = partfrac.direct_tension(
+        None,
+        seed=None if from_file else s["seed"],
+        particles=particles,
+        depth=s["depth"],
+        length=s["length"],
+        **_material(cfg),
+    )
+    extra = (
+        {"particles_file": s["particles"]}
+        if from_file
+        else {
+            "gradation": {
+                "diameters": list(s["diameters"]),
+                "fractions": None if s["fractions"] is None else list(s["fractions"]),
+                "counts": None if s["counts"] is None else list(s["counts"]),
+            }
+        }
+    )
+    return dataclasses.replace(spec, parameters={**spec.parameters, **extra})
+
+
+def _input_error(cfg: RunConfig, key: str, text: str) -> InputError:
+    """Bad input about ``key``, named by its flag (command line) or its dotted key and file
+    (run file)."""
+    if cfg.source is None:
+        return InputError(f"{_flag(key)}: {text}")
+    return InputError(f"{cfg.source}: {key}: {text}")
+
+
+def _out_dir(cfg: RunConfig) -> Path:
+    out = cfg.out_dir
+    if out.exists() and not out.is_dir():
+        key = "out" if cfg.out_overridden and cfg.source is None else "output.dir"
+        raise _input_error(
+            cfg, key, f"expected a directory for the run files, got the existing file {out}"
         )
-        specimen = dataclasses.replace(
-            specimen,
-            parameters={**specimen.parameters, "particles_file": str(args.particles)},
-        )
+    return out
+
+
+def _write_config(cfg: RunConfig) -> None:
+    """Write the resolved configuration into the output directory (``config.toml``)."""
+    from partfrac.io.run_files import atomic_path, inside
+
+    cfg.out_dir.mkdir(parents=True, exist_ok=True)
+    with atomic_path(inside(cfg.out_dir, CONFIG_FILE)) as tmp:
+        tmp.write_text(cfg.to_toml(), encoding="utf-8")
+
+
+def _recorded(cfg: RunConfig, job: Job) -> Job:
+    """``job``, writing ``config.toml`` into the output directory first."""
+
+    def recorded() -> int:
+        _write_config(cfg)
+        return job()
+
+    return recorded
+
+
+def _differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """Dotted keys whose values differ (output settings excepted)."""
+    out = []
+    for section in sorted(set(a) | set(b)):
+        if section == "output":
+            continue
+        sa, sb = a.get(section, {}), b.get(section, {})
+        for key in sorted(set(sa) | set(sb)):
+            if sa.get(key) != sb.get(key):
+                out.append(f"{section}.{key} ({sa.get(key)!r} here, {sb.get(key)!r} there)")
+    return out
+
+
+# ---------------------------------------------------------------------------- commands
+def _generate(args: argparse.Namespace) -> Job:
+    """Check the input and pack the particles; the job writes the file."""
+    import numpy as np
+
+    from partfrac.geometry import pack_random, paper_box, paper_gradation
+
+    out = Path(args.out)
+    if out.is_dir():
+        raise InputError(f"--out: expected a CSV file name, got the existing directory {out}")
+    if not out.parent.is_dir():
+        raise InputError(f"--out: the directory {out.parent} does not exist")
+    box = paper_box(args.specimen)
+    particles = pack_random(box, paper_gradation(args.specimen), np.random.default_rng(args.seed))
+    label = f"specimen {args.specimen.upper()} (seed {args.seed}, "
+    return _generate_job(particles, out, label, args.quiet)
+
+
+def _generate_job(particles: Any, out: Path, label: str, quiet: bool) -> Job:
+    from partfrac.io.particles_csv import write_particles_csv
+    from partfrac.io.run_files import atomic_path
+
+    box = particles.box
 
     def job() -> int:
-        result = partfrac.run(specimen, **solver)
-        write_run(out, result, specimen.particles)
-        if not args.quiet:
-            print(_run_report(result, out))
+        with atomic_path(out) as tmp:
+            write_particles_csv(tmp, particles)
+        if not quiet:
+            print(
+                f"partfrac generate: {particles.n_particles} particles of {label}"
+                f"{box.length:g} x {box.depth:g} mm, area fraction "
+                f"{particles.volume_fraction:.3f}) -> {out}"
+            )
+        return 0
+
+    return job
+
+
+def _generate_config(cfg: RunConfig, quiet: bool) -> Job:
+    from partfrac.geometry import pack_random, paper_box, paper_gradation
+    from partfrac.io.run_files import inside
+
+    out_dir = _out_dir(cfg)
+    s = cfg["specimen"]
+    particles = _particles_of(cfg)
+    if particles is None:
+        particles = pack_random(paper_box(s["name"]), paper_gradation(s["name"]), s["seed"])
+        label = f"specimen {s['name']} (seed {s['seed']}, "
+    else:
+        label = f"the gradation (seed {s['seed']}, "
+    return _recorded(cfg, _generate_job(particles, inside(out_dir, "particles.csv"), label, quiet))
+
+
+def _tension(args: argparse.Namespace) -> Job:
+    """Check the flags and build the specimen; the job runs it and writes the files."""
+    data = {
+        "run": {"command": "tension"},
+        "specimen": _specimen_flags(args),
+        "material": _material_flags(args),
+        "loading": {"grip_width": args.grip_width},
+        "control": _control_flags(args),
+        "output": {
+            "vtk": not args.no_vtk,
+            "vtk_steps": args.vtk_steps,
+            "checkpoint_every": args.checkpoint_every,
+        },
+    }
+    return _tension_config(_config(args, data), quiet=args.quiet)
+
+
+def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = None) -> Job:
+    """Build the specimen of a tension configuration (and read the checkpoint to resume);
+    the job runs it and writes every file."""
+    import partfrac
+    from partfrac.io.checkpoint import CheckpointWriter, problem_fingerprint, read_checkpoint
+    from partfrac.io.progress import Progress
+    from partfrac.io.run_files import inside, write_run
+    from partfrac.solvers.events import SolverOptions
+
+    out = _out_dir(cfg)
+    control = dict(cfg["control"])
+    SolverOptions(**control)  # validate before the (possibly long) packing
+    specimen = _specimen(cfg)
+    fingerprint = problem_fingerprint(specimen.problem)
+    config = cfg.to_dict()
+    state = None
+    checkpoint_path = inside(out, CHECKPOINT_FILE)
+    if resume_dir is not None:
+        ck = read_checkpoint(checkpoint_path)
+        saved = ck.config
+        if saved is not None:
+            diff = _differences(config, saved)
+            if diff:
+                raise InputError(
+                    f"--resume: {inside(out, CONFIG_FILE)} differs from the configuration of "
+                    f"the checkpoint at {', '.join(diff)}; the run cannot be resumed with it"
+                )
+        ck.check(specimen.problem)
+        state = ck.state
+    output = cfg["output"]
+
+    def job() -> int:
+        out.mkdir(parents=True, exist_ok=True)
+        if state is None:
+            checkpoint_path.unlink(missing_ok=True)  # a stale one from an earlier run
+        _write_config(cfg)
+        writer = CheckpointWriter(checkpoint_path, {"config": config, "fingerprint": fingerprint})
+        start = 0 if state is None else state.history.n_steps - 1
+        progress = Progress(specimen.name, enabled=not quiet and sys.stderr.isatty(), initial=start)
+        try:
+            with progress:
+                result = partfrac.run(
+                    specimen,
+                    **control,
+                    on_step=progress,
+                    checkpoint=writer,
+                    checkpoint_every=output["checkpoint_every"],
+                    resume=state,
+                )
+        except KeyboardInterrupt:
+            if writer.n_written:
+                print(
+                    f"partfrac: interrupted at step {start + progress.n_calls}; `partfrac run "
+                    f"--resume {_shown(out)}` goes on from step {writer.last_step}",
+                    file=sys.stderr,
+                )
+                return 130
+            raise
+        write_run(
+            out,
+            result,
+            specimen.particles,
+            history=output["history"],
+            vtk=output["vtk"],
+            vtk_steps=output["vtk_steps"],
+            config=config,
+        )
+        if not output["keep_checkpoint"]:
+            checkpoint_path.unlink(missing_ok=True)
+        if not quiet:
+            print(_run_report(result, out, resumed_from=None if state is None else start))
         if result.status != "completed":
             print(
                 f"partfrac: run stopped early: {result.status}: {result.message}",
@@ -336,25 +763,288 @@ def _tension(args: argparse.Namespace) -> Job:
     return job
 
 
-def _run_report(result: Any, out: Path) -> str:
+def _shown(path: Path) -> Path:
+    """``path`` relative to the current directory if it lies inside it."""
+    try:
+        return path.relative_to(Path.cwd())
+    except ValueError:
+        return path
+
+
+def _run_report(result: Any, out: Path, resumed_from: int | None = None) -> str:
     """The few lines printed after a run."""
     s = result.summary()
+    resumed = "" if resumed_from is None else f", resumed from step {resumed_from}"
     return (
         f"partfrac tension {s['parameters']['specimen']}: {s['status']} ({s['message']})\n"
         f"  particles       {s['n_particles']} ({s['n_active_particles']} active, "
         f"{s['n_removed']} removed), {s['n_struts']} struts\n"
         f"  peak load       {s['peak_load']:.6g} N at u = {s['u_at_peak']:.6g} mm\n"
         f"  sigma_N         {s['sigma_N']:.6g} MPa\n"
-        f"  steps           {s['n_steps']}\n"
+        f"  steps           {s['n_steps']}{resumed}\n"
         f"  energy balance  {s['energy_balance_error']:.3g} (relative error, last step)\n"
         f"  wall time       {s['wall_time_s']:.3g} s\n"
-        f"  output          {out}"
+        f"  output          {_shown(out)}"
     )
+
+
+def _elastic(args: argparse.Namespace) -> Job:
+    data = {
+        "run": {"command": "elastic"},
+        "specimen": {**_specimen_flags(args), "name": args.specimen},
+        "material": _material_flags(args),
+        "loading": {"grip_width": args.grip_width},
+        "control": {"max_displacement": args.max_displacement},
+    }
+    if args.specimen is None and args.particles is None:
+        data["specimen"]["name"] = "3A"
+    return _elastic_config(_config(args, data), quiet=args.quiet)
+
+
+def _elastic_config(cfg: RunConfig, *, quiet: bool) -> Job:
+    from partfrac.studies import elastic_study
+
+    out = _out_dir(cfg)
+    s = cfg["specimen"]
+    particles = _particles_of(cfg)
+
+    def job() -> int:
+        try:
+            summary = elastic_study(
+                s["name"] if particles is None else None,
+                s["seed"],
+                out,
+                particles,
+                s["depth"],
+                s["length"],
+                max_displacement=cfg["control"]["max_displacement"],
+                **_material(cfg),
+            )
+        except ValueError as exc:  # too few nodes for the regression on this specimen
+            what = s["name"] if particles is None else "these particles"
+            raise _input_error(
+                cfg,
+                "specimen.name",
+                f"the paper's elastic regression cannot be made on {what} (seed {s['seed']}): "
+                f"{exc}; use a larger specimen (2A, 3A)",
+            ) from None
+        if not quiet:
+            print(
+                f"partfrac elastic {summary['specimen']} (seed {summary['seed']}, "
+                f"u = {summary['max_displacement']:.6g} mm): {summary['status']}\n"
+                f"  E               {summary['E']:.6g} MPa (largest particles, "
+                f"{summary['n_nodes']} nodes; all interior nodes: {summary['E_all']:.6g} MPa)\n"
+                f"  nu              {summary['nu']:.6g} (all interior nodes: "
+                f"{summary['nu_all']:.6g})\n"
+                f"  sigma_x         {summary['sigma_x']:.6g} MPa, eps_x = "
+                f"{summary['eps_x']:.6g}, eps_y = {summary['eps_y']:.6g}\n"
+                f"  output          {_shown(out)}"
+            )
+        return 0 if summary["status"] == "completed" else 1
+
+    return _recorded(cfg, job)
+
+
+def _size_effect(args: argparse.Namespace) -> Job:
+    if args.table is not None and (args.sizes is not None or args.seeds is not None):
+        raise InputError("--table: fits the given table; no --sizes or --seeds with it")
+    data = {
+        "run": {"command": "size-effect"},
+        "size_effect": {
+            "test": args.test,
+            "sizes": args.sizes,
+            "seeds": args.seeds,
+            "table": None if args.table is None else str(args.table),
+            "d_a": args.d_a,
+            "f_u": args.f_u,
+        },
+        "material": _material_flags(args),
+        "loading": {"grip_width": args.grip_width},
+        "control": _control_flags(args),
+    }
+    return _size_effect_config(_config(args, data), quiet=args.quiet)
+
+
+def _size_effect_config(cfg: RunConfig, *, quiet: bool) -> Job:
+    from partfrac.solvers.events import SolverOptions
+
+    se = cfg["size_effect"]
+    if se["test"] == "bend":
+        raise _input_error(
+            cfg, "size_effect.test", "bend is not implemented yet (issue: notched bending)"
+        )
+    out = _out_dir(cfg)
+    f_u = cfg["material"]["f_t"] if se["f_u"] is None else se["f_u"]
+    if se["table"] is not None:
+        table_job = _fit_table_job(Path(se["table"]), out, d_a=se["d_a"], f_u=f_u, quiet=quiet)
+        return _recorded(cfg, table_job)
+    control = dict(cfg["control"])
+    SolverOptions(**control)
+    from partfrac.material.law import Matrix
+
+    m = cfg["material"]
+    Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
+
+    def job() -> int:
+        from partfrac.studies import tension_size_effect
+
+        data = tension_size_effect(
+            se["sizes"],
+            se["seeds"],
+            out,
+            specimen_kwargs=_material(cfg),
+            d_a=se["d_a"],
+            f_u=f_u,
+            **control,
+        )
+        if not quiet:
+            print(_fit_report(data, out, len(data["runs"])))
+        if data["error"] is not None:
+            print(f"partfrac: size effect law not fitted: {data['error']}", file=sys.stderr)
+            return 1
+        return 0
+
+    return _recorded(cfg, job)
+
+
+def _fit_report(data: Mapping[str, Any], out: Path, n_runs: int | None = None) -> str:
+    lines = [f"partfrac size-effect: {data['n']} points" + (f" ({n_runs} runs)" if n_runs else "")]
+    if data.get("error") is None:
+        lines += [
+            f"  B               {data['B']:.6g} (± {data['B_stderr']:.2g})",
+            f"  lambda0         {data['lambda0']:.6g} (± {data['lambda0_stderr']:.2g})",
+            f"  d0              {data['d0']:.6g} mm (± {data['d0_stderr']:.2g})",
+            f"  r2              {data['r2']:.4g}",
+        ]
+    else:
+        lines.append(f"  no fit          {data['error']}")
+    lines.append(f"  output          {_shown(out)}")
+    return "\n".join(lines)
+
+
+def _fit_table_job(table: Path, out: Path, *, d_a: float, f_u: float, quiet: bool) -> Job:
+    import json
+
+    from partfrac.analysis.size_effect import fit_size_effect, read_size_table
+    from partfrac.io.run_files import atomic_path, inside, jsonable
+
+    d, sigma_N = read_size_table(table)
+    fit = fit_size_effect(d, sigma_N, d_a=d_a, f_u=f_u)  # SizeEffectFitError: a ValueError
+
+    def job() -> int:
+        from partfrac.plots import analysis_plots as aplots
+
+        out.mkdir(parents=True, exist_ok=True)
+        data = {
+            **fit.as_dict(),
+            "table": str(table),
+            "error": None,
+            "units": {"d": "mm", "d0": "mm", "d_a": "mm", "f_u": "MPa", "sigma_N": "MPa"},
+        }
+        with atomic_path(inside(out, "fit.json")) as tmp:
+            tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
+        with atomic_path(inside(out, "regression.png")) as tmp:
+            aplots.plot_size_effect_regression(fit, tmp)
+        with atomic_path(inside(out, "size_effect.png")) as tmp:
+            aplots.plot_size_effect(fit, tmp)
+        if not quiet:
+            print(_fit_report(data, out))
+        return 0
+
+    return job
+
+
+def _paper(args: argparse.Namespace) -> Job:
+    data = {"run": {"command": "paper"}, "paper": {"quick": args.quick}}
+    return _paper_config(_config(args, data), quiet=args.quiet)
+
+
+def _paper_config(cfg: RunConfig, *, quiet: bool) -> Job:
+    out = _out_dir(cfg)
+    quick = cfg["paper"]["quick"]
+
+    def job() -> int:
+        from partfrac.studies import paper_tension_study
+
+        study = paper_tension_study(out, quick=quick)
+        if not quiet:
+            print(
+                f"partfrac paper: {len(study['runs'])} runs "
+                f"({'quick set' if quick else 'Table 1'}) in {study['wall_time_s']:.1f} s\n"
+                f"  report          {_shown(out / 'report.md')}\n"
+                f"  output          {_shown(out)}"
+            )
+        return 0
+
+    return _recorded(cfg, job)
+
+
+#: How each command of a run file is prepared (a configuration -> the job).
+_RUNNERS: dict[str, Callable[[RunConfig, bool], Job]] = {
+    "tension": lambda cfg, quiet: _tension_config(cfg, quiet=quiet),
+    "elastic": lambda cfg, quiet: _elastic_config(cfg, quiet=quiet),
+    "size-effect": lambda cfg, quiet: _size_effect_config(cfg, quiet=quiet),
+    "paper": lambda cfg, quiet: _paper_config(cfg, quiet=quiet),
+    "generate": _generate_config,
+}
+
+
+def _run(args: argparse.Namespace) -> Job:
+    """``partfrac run``: a TOML run file, ``--resume DIR`` or ``--dump-config``."""
+    from partfrac.config import config_from_dict, load_config
+
+    if args.resume is not None:
+        if args.case is not None or args.out is not None or args.dump_config:
+            raise InputError("--resume: takes the run's directory only (no run file, no --out)")
+        return _resume(args)
+    if args.case is None:
+        if not args.dump_config:
+            raise InputError("run: expected a TOML run file, --resume DIR or --dump-config")
+        cfg = config_from_dict({}, out=args.out, name="case")
+    else:
+        cfg = load_config(args.case, out=args.out)
+    if args.no_vtk and "vtk" in cfg["output"]:
+        cfg = cfg.updated("output", vtk=False)
+    if args.dump_config:
+        text = cfg.to_toml()
+
+        def dump() -> int:
+            sys.stdout.write(text)
+            return 0
+
+        return dump
+    return _RUNNERS[cfg.command](cfg, args.quiet)
+
+
+def _resume(args: argparse.Namespace) -> Job:
+    from partfrac.config import load_config
+
+    run_dir = Path(args.resume)
+    if not run_dir.is_dir():
+        raise InputError(f"--resume: expected a run directory, got {run_dir}")
+    for name in (CONFIG_FILE, CHECKPOINT_FILE):
+        if not (run_dir / name).is_file():
+            raise InputError(
+                f"--resume: {run_dir} has no {name}: nothing to resume (the run finished and "
+                "its results are in history.h5, or it stopped before its first checkpoint)"
+            )
+    cfg = load_config(run_dir / CONFIG_FILE, out=run_dir)
+    if cfg.command != "tension":
+        raise InputError(f"--resume: only tension runs can be resumed, {run_dir} is {cfg.command}")
+    if args.no_vtk:
+        cfg = cfg.updated("output", vtk=False)
+    return _tension_config(cfg, quiet=args.quiet, resume_dir=run_dir)
 
 
 def _error(exc: BaseException) -> int:
     """Report bad input as one line on stderr; exit code 2."""
-    message = " ".join(str(exc).split()) or type(exc).__name__
+    from partfrac.config import ConfigError
+
+    if isinstance(exc, ConfigError) and exc.source is None and exc.key:
+        message = f"{_flag(exc.key)}: {exc.describe(with_source=False).partition(': ')[2]}"
+    else:
+        message = str(exc)
+    message = " ".join(message.split()) or type(exc).__name__
     if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
         message = f"{exc.filename}: {exc.strerror}"
     print(f"partfrac: error: {_flagged(message)}", file=sys.stderr)
@@ -370,19 +1060,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     specimen built, before the run starts; an exception raised during the run itself is a
     bug and propagates with its traceback.
     """
-    from partfrac.geometry import PackingError
-
     try:
         try:
             args = _build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
             job = args.prepare(args)
         except SystemExit as exc:  # --help, --version
             return exc.code if isinstance(exc.code, int) else 0
-        except (ValueError, PackingError, OSError) as exc:
+        except (ValueError, RuntimeError, OSError) as exc:  # PackingError is a RuntimeError
             return _error(exc)
         try:
             return int(job())
-        except OSError as exc:  # writing the output files
+        except (InputError, OSError) as exc:  # writing the output files
             return _error(exc)
     except KeyboardInterrupt:
         print("partfrac: interrupted", file=sys.stderr)

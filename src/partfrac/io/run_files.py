@@ -1,4 +1,5 @@
-"""The files of one run: ``curve.csv``, ``summary.json``, ``particles.csv`` and two figures.
+"""The files of one run: ``curve.csv``, ``summary.json``, ``particles.csv``, ``history.h5``,
+two figures, and (optionally) ``vtk/`` for ParaView.
 
 Every file is written atomically: to a temporary file in the target directory, then moved
 over the target with :func:`os.replace`, so a reader never sees a half-written file and an
@@ -8,7 +9,11 @@ interrupted run leaves the previous file (if any) intact.
 ``u`` (load-point displacement, mm) and ``P`` (load, N) first, then the other columns of
 :data:`partfrac.results.history.STEP_COLUMNS` in their order, at full precision (``%.17g``).
 ``summary.json`` is :meth:`partfrac.results.result.Result.summary` as indented JSON, with
-NaN and infinities written as ``null``.
+NaN and infinities written as ``null``. ``history.h5`` is described in
+:mod:`partfrac.io.history_h5`, ``vtk/`` in :mod:`partfrac.io.vtk`.
+
+Every file goes inside the run's directory: :func:`inside` resolves each path and refuses
+one that would land outside it (``..``, an absolute name, a link leading out).
 """
 
 from __future__ import annotations
@@ -31,16 +36,41 @@ from partfrac.results.history import STEP_COLUMNS
 if TYPE_CHECKING:
     from partfrac.results.result import Result
 
-__all__ = ["atomic_path", "curve_columns", "write_curve_csv", "write_run", "write_summary_json"]
+__all__ = [
+    "atomic_path",
+    "curve_columns",
+    "inside",
+    "write_curve_csv",
+    "write_run",
+    "write_summary_json",
+]
 
 #: File names written by :func:`write_run`, by role.
 RUN_FILES: dict[str, str] = {
     "curve": "curve.csv",
     "summary": "summary.json",
     "particles": "particles.csv",
+    "history": "history.h5",
     "curve_plot": "curve.png",
     "cracks_plot": "cracks.png",
 }
+
+
+def inside(base: str | os.PathLike[str], name: str | os.PathLike[str]) -> Path:
+    """``base / name``, checked to stay inside ``base`` once both are resolved.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` leads out of ``base`` (``..``, an absolute path, a symbolic link).
+    """
+    root = Path(base).resolve()
+    target = (root / name).resolve()
+    if not target.is_relative_to(root) or target == root:
+        raise ValueError(
+            f"out: the file name {os.fspath(name)!r} leads outside the output directory {root}"
+        )
+    return root / name
 
 
 def curve_columns() -> list[str]:
@@ -150,7 +180,14 @@ def _out_dir(out_dir: str | os.PathLike[str]) -> Path:
 
 
 def write_run(
-    out_dir: str | os.PathLike[str], result: Result, particles: Particles
+    out_dir: str | os.PathLike[str],
+    result: Result,
+    particles: Particles,
+    *,
+    history: bool = True,
+    vtk: bool = False,
+    vtk_steps: int = 20,
+    config: Mapping[str, Any] | None = None,
 ) -> dict[str, Path]:
     """Write every file of a run into ``out_dir`` (created if needed).
 
@@ -164,13 +201,22 @@ def write_run(
     particles
         The full generated configuration (mm), including the particles removed from the
         mechanical system; written to ``particles.csv`` and drawn (removed ones grey).
+    history
+        Write ``history.h5`` (see :mod:`partfrac.io.history_h5`).
+    vtk
+        Write ``vtk/run.pvd`` and ``vtk/step_XXXXX.vtu`` for ParaView (see
+        :mod:`partfrac.io.vtk`), with ``vtk_steps`` evenly spaced steps besides the peak and
+        the last.
+    config
+        The resolved run configuration, stored in ``history.h5``.
 
     Returns
     -------
     dict
         The path of each file, by role: ``curve`` (``curve.csv``), ``summary``
-        (``summary.json``), ``particles`` (``particles.csv``), ``curve_plot``
-        (``curve.png``) and ``cracks_plot`` (``cracks.png``).
+        (``summary.json``), ``particles`` (``particles.csv``), ``history``
+        (``history.h5``, if written), ``curve_plot`` (``curve.png``), ``cracks_plot``
+        (``cracks.png``) and ``vtk`` (``vtk/run.pvd``, if written).
 
     Raises
     ------
@@ -183,13 +229,23 @@ def write_run(
     from partfrac.plots.curve import plot_curve
 
     out = _out_dir(out_dir)
-    paths = {role: out / name for role, name in RUN_FILES.items()}
+    paths = {
+        role: inside(out, name) for role, name in RUN_FILES.items() if history or role != "history"
+    }
     write_curve_csv(paths["curve"], result)
     write_summary_json(paths["summary"], result)
     with atomic_path(paths["particles"]) as tmp:
         write_particles_csv(tmp, particles)
+    if history:
+        from partfrac.io.history_h5 import write_history
+
+        write_history(paths["history"], result, particles=particles, config=config)
     with atomic_path(paths["curve_plot"]) as tmp:
         plot_curve(result, tmp)
     with atomic_path(paths["cracks_plot"]) as tmp:
         plot_cracks(result, tmp, particles=particles)
+    if vtk:
+        from partfrac.io.vtk import write_vtk
+
+        paths["vtk"] = write_vtk(out, result, particles=particles, n_steps=vtk_steps)["pvd"]
     return paths
