@@ -46,6 +46,10 @@ FLAG_OF: dict[str, str] = {
     "thickness": "--thickness",
     "grip_width": "--grip-width",
     "stop_fraction": "--stop-fraction",
+    "workers": "--workers",
+    "scheduler": "--scheduler",
+    "retries": "--retries",
+    "out_dir": "--out",
     "max_displacement": "--max-displacement",
     "max_step": "--max-step",
     "tol": "--tol",
@@ -356,7 +360,24 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_material(siz)
     _add_solver(siz)
     siz.add_argument("--quiet", action="store_true", help="print nothing on success")
+    from partfrac import ensemble
+
+    ensemble.add_engine_arguments(siz)
     siz.set_defaults(prepare=_size_effect)
+
+    ens = sub.add_parser(
+        "ensemble",
+        help="sizes x property sets x seeds on a process pool or a Dask cluster: statistics and "
+        "the size effect fit with bootstrap intervals",
+        description=(
+            "Run the realisations of a study described by a TOML case file ([ensemble] table) "
+            "on a local process pool (--workers) or an existing Dask cluster (--scheduler). "
+            "Child seeds come from one SeedSequence: the results do not depend on the engine "
+            "or the number of workers. Units: mm, N, MPa, N/mm."
+        ),
+    )
+    ensemble.add_arguments(ens)
+    ens.set_defaults(prepare=ensemble.prepare)
 
     pap = sub.add_parser(
         "paper",
@@ -862,10 +883,18 @@ def _size_effect(args: argparse.Namespace) -> Job:
         "loading": {"grip_width": args.grip_width},
         "control": _control_flags(args),
     }
-    return _size_effect_config(_config(args, data), quiet=args.quiet)
+    from partfrac import ensemble
+
+    engine = ensemble.check_engine(args.workers, args.scheduler, args.retries)
+    engine_args = None
+    if args.workers is not None or args.scheduler is not None:
+        engine_args = {"workers": engine[0], "scheduler": engine[1], "retries": args.retries}
+    return _size_effect_config(_config(args, data), quiet=args.quiet, engine=engine_args)
 
 
-def _size_effect_config(cfg: RunConfig, *, quiet: bool) -> Job:
+def _size_effect_config(
+    cfg: RunConfig, *, quiet: bool, engine: Mapping[str, Any] | None = None
+) -> Job:
     from partfrac.solvers.events import SolverOptions
 
     se = cfg["size_effect"]
@@ -886,17 +915,34 @@ def _size_effect_config(cfg: RunConfig, *, quiet: bool) -> Job:
     Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
 
     def job() -> int:
-        from partfrac.studies import tension_size_effect
+        if engine is None:
+            from partfrac.studies import tension_size_effect
 
-        data = tension_size_effect(
-            se["sizes"],
-            se["seeds"],
-            out,
-            specimen_kwargs=_material(cfg),
-            d_a=se["d_a"],
-            f_u=f_u,
-            **control,
-        )
+            data = tension_size_effect(
+                se["sizes"],
+                se["seeds"],
+                out,
+                specimen_kwargs=_material(cfg),
+                d_a=se["d_a"],
+                f_u=f_u,
+                **control,
+            )
+        else:  # the same realisations on a pool or a Dask cluster (partfrac.ensemble)
+            from partfrac import ensemble
+
+            try:
+                data = ensemble.run_size_effect(
+                    se["sizes"],
+                    se["seeds"],
+                    out,
+                    specimen_kwargs=_material(cfg),
+                    d_a=se["d_a"],
+                    f_u=f_u,
+                    **engine,
+                    **control,
+                )
+            except ensemble.EnsembleCaseError as exc:  # e.g. no scheduler at that address
+                return _error(exc)
         if not quiet:
             print(_fit_report(data, out, len(data["runs"])))
         if data["error"] is not None:

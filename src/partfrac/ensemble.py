@@ -1,0 +1,1904 @@
+"""Ensembles of random realisations: sizes × property sets × seeds, run in parallel.
+
+::
+
+    partfrac ensemble case.toml --seeds 0-99 --out runs/ens            # local process pool
+    partfrac ensemble case.toml --seeds 0-99 --out /shared/ens --scheduler tcp://host:8786
+
+    from partfrac.ensemble import run_ensemble
+    summary = run_ensemble("case.toml", "0-99", "runs/ens", workers=2)
+
+The case is a TOML file with one ``[ensemble]`` table (read with :mod:`tomllib`, checked once
+by :func:`load_case`; every error names the key, what was expected and what was given)::
+
+    [ensemble]
+    test = "tension"               # direct tension (the only test so far)
+    sizes = ["1A", "2A", "3A"]     # paper specimens: size and gradation
+    root_seed = 0                  # the SeedSequence every packing seed is spawned from
+    props = [{G_f = 0.024, f_t = 3.0}, {G_f = 0.048, f_t = 3.0}]   # N/mm, MPa, ...
+    # seeds = "0-99"               # default seed indices (--seeds overrides)
+    # d_a = 12.0                   # mm, X = d/d_a of the size effect law
+    # f_u = 3.0                    # MPa, default each property set's f_t
+    # figures = false              # curve.png and cracks.png of every realisation
+
+    [ensemble.control]             # partfrac.run options
+    stop_fraction = 0.1
+
+    [ensemble.bootstrap]
+    n_resamples = 1000
+    # seed = 0                     # default root_seed
+
+Realisations and seeds
+    A realisation is one (size, property set, seed index). Its *realisation index* is
+    ``k = seed · n_sizes · n_props + i_size · n_props + i_props`` (seed slowest, so adding
+    seeds never changes the index of the others), and its packing uses
+    ``np.random.default_rng(child)`` with ``child = SeedSequence(root_seed).spawn(k + 1)[k]``
+    (built directly as ``SeedSequence(root_seed, spawn_key=(k,))``, which is the same thing).
+    Every realisation is computed alone from its own child, so the numbers are identical
+    whatever the number of workers or the engine. ``seeding = "direct"`` instead packs with
+    ``np.random.default_rng(seed)``, as ``partfrac tension --seed`` and
+    :func:`partfrac.studies.tension_size_effect` do (the same packings as those).
+
+Engines
+    ``workers=1`` runs in this process, one realisation after the other; ``workers=N`` on a
+    local :class:`concurrent.futures.ProcessPoolExecutor` (default ``os.cpu_count()``);
+    ``scheduler="tcp://HOST:PORT"`` on an existing Dask distributed cluster through
+    :class:`distributed.Client` (``pip install "dask[distributed]"``). With Dask the workers
+    write the realisation folders themselves, so ``out_dir`` must be on a file system that
+    every worker sees at the same (absolute) path.
+
+Nothing lost
+    Each realisation is written into ``out_dir/.tmp-<name>-<pid>``, moved to
+    ``out_dir/<name>`` with :func:`os.replace`, and then marked complete by ``done.json``
+    (its record, written atomically, last). A rerun skips realisations whose ``done.json`` is
+    readable (and refuses, naming the folder, one written for a different case). A failed
+    attempt leaves its ``.tmp-`` folder (with ``error.txt`` if it raised; without, if its
+    process died), which is how later attempts, on any engine, count the earlier ones.
+    A realisation whose attempt failed is rerun up to ``retries`` times:
+
+    * local pool: a killed worker breaks the pool (:class:`BrokenProcessPool`); the pool is
+      restarted and the realisation that was running in the dead process is rerun. The other
+      realisations that the breaking pool tore down (it terminates its remaining workers)
+      leave an ``.interrupted-<name>-<pid>`` marker and are resubmitted without counting as
+      an attempt;
+    * Dask: a realisation on a lost worker is rescheduled by the scheduler itself (up to its
+      ``distributed.scheduler.allowed-failures``, then :class:`distributed.KilledWorker`);
+      ``retries`` is passed as Dask's task ``retries`` for attempts that raise;
+    * an attempt that raises (on any engine) is retried too.
+
+    ``summary.json`` says how many realisations completed, failed (with the error text) and
+    were retried (with each attempt's error).
+
+The size-effect study on these engines
+    :func:`run_size_effect` runs :func:`partfrac.studies.tension_size_effect`'s runs (same
+    seeds, same packings) through :func:`run_ensemble` and writes the same ``fit.json`` and
+    figures (``partfrac size-effect --workers N`` / ``--scheduler ADDRESS``).
+
+Statistics (``summary.json``, ``realisations.csv``, ``ensemble.png``)
+    Per property set and size: n, mean, standard deviation (ddof = 1) and coefficient of
+    variation of σ_N (MPa), of the load-point displacement at the peak (mm) and of the energy
+    dissipated when the run stopped (N·mm), over the realisations whose run reached its stop
+    rule (status ``completed``). Per property set, the size effect law fitted to all of them
+    (:func:`partfrac.analysis.size_effect.fit_size_effect`) with the regression's standard
+    errors of B and λ₀ and, beside them, 95 % percentile bootstrap intervals
+    (:func:`bootstrap_size_effect`: realisations resampled with replacement within each
+    size, the law refitted, the 2.5 and 97.5 percentiles of B and λ₀ taken).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import dataclasses
+import inspect
+import json
+import math
+import os
+import re
+import secrets
+import shutil
+import signal
+import socket
+import sys
+import time
+import tomllib
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from partfrac.analysis.size_effect import SizeEffectFit
+    from partfrac.plots.ensemble_plots import SizeEffectSeries
+
+__all__ = [
+    "CONTROL_KEYS",
+    "PROPS_KEYS",
+    "EnsembleCase",
+    "EnsembleCaseError",
+    "EnsembleSummary",
+    "Realisation",
+    "SizeEffectBootstrap",
+    "add_arguments",
+    "add_engine_arguments",
+    "bootstrap_size_effect",
+    "check_engine",
+    "load_case",
+    "main_from_args",
+    "parse_seeds",
+    "prepare",
+    "realisations",
+    "run_ensemble",
+    "run_size_effect",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Keys of a property set (keywords of :func:`partfrac.specimens.direct_tension`).
+PROPS_KEYS: tuple[str, ...] = (
+    "G_f",
+    "f_t",
+    "E_m",
+    "E_a",
+    "unloading",
+    "beta",
+    "gamma",
+    "thickness",
+    "grip_width",
+)
+#: Keys of ``[ensemble.control]`` (keywords of :func:`partfrac.run`).
+CONTROL_KEYS: tuple[str, ...] = (
+    "stop_fraction",
+    "max_displacement",
+    "max_step",
+    "tol",
+    "allow_snapback",
+    "max_steps",
+)
+_PROPS_DOC = {
+    "G_f": "N/mm",
+    "f_t": "MPa",
+    "E_m": "MPa",
+    "E_a": "MPa (default 6 E_m)",
+    "beta": "dimensionless",
+    "gamma": "dimensionless",
+    "thickness": "mm",
+    "grip_width": "mm (default beta r_max)",
+}
+_TESTS = ("tension",)
+_NOT_YET = {"bend": "notched three-point bend"}
+_SEEDINGS = ("spawn", "direct")
+_ENSEMBLE_KEYS = (
+    "test",
+    "sizes",
+    "root_seed",
+    "seeds",
+    "seeding",
+    "props",
+    "d_a",
+    "f_u",
+    "figures",
+    "control",
+    "bootstrap",
+)
+_BOOTSTRAP_KEYS = ("n_resamples", "seed")
+_MAX_SEEDS = 1_000_000
+#: Seconds to wait for a Dask scheduler to answer.
+_DASK_CONNECT_TIMEOUT_S = 30.0
+
+#: The quantities summarised per size and property set, with their units.
+QUANTITIES: dict[str, str] = {"sigma_N": "MPa", "u_at_peak": "mm", "dissipated_energy": "N·mm"}
+
+BOOTSTRAP_METHOD = (
+    "percentile bootstrap over realisations: the realisations of each size are resampled with "
+    "replacement (a seeded numpy Generator), the size effect law is refitted to every "
+    "resample, and the 2.5 and 97.5 percentiles of B and lambda0 over the resamples that "
+    "could be fitted (A > 0 and C > 0) are the 95 % interval"
+)
+
+
+# ---------------------------------------------------------------------------- errors
+class _Said(str):
+    """A description of what was received, shown as is (other values are shown by repr)."""
+
+
+class EnsembleCaseError(ValueError):
+    """An ensemble case (or an argument of :func:`run_ensemble`) that cannot be used.
+
+    Attributes
+    ----------
+    key
+        The offending key (``ensemble.sizes``, ``seeds``, ``workers``, ...).
+    expected, received
+        What the key should hold, and the ``repr`` of what it held.
+    source
+        The case file, or None.
+    """
+
+    def __init__(
+        self, key: str, expected: str, received: Any, source: str | None = None, note: str = ""
+    ) -> None:
+        self.key = key
+        self.expected = expected
+        self.received = received if isinstance(received, _Said) else repr(received)
+        self.source = source
+        where = f"{source}: " if source else ""
+        tail = f" ({note})" if note else ""
+        super().__init__(f"{where}{key}: expected {expected}, got {self.received}{tail}")
+
+
+# ---------------------------------------------------------------------------- the case
+def _defaults_of(func: Callable[..., Any], keys: Iterable[str]) -> dict[str, Any]:
+    params = inspect.signature(func).parameters
+    return {k: params[k].default for k in keys}
+
+
+def _props_defaults() -> dict[str, Any]:
+    from partfrac.specimens.tension import direct_tension
+
+    return _defaults_of(direct_tension, PROPS_KEYS)
+
+
+def _control_defaults() -> dict[str, Any]:
+    from partfrac.solvers.events import SolverOptions
+
+    fields = {f.name: f.default for f in dataclasses.fields(SolverOptions)}
+    return {k: fields[k] for k in CONTROL_KEYS}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_props(j: int, given: Any, source: str | None) -> dict[str, Any]:
+    key = f"ensemble.props[{j}]"
+    if not isinstance(given, Mapping):
+        raise EnsembleCaseError(key, "a table such as {G_f = 0.024, f_t = 3.0}", given, source)
+    unknown = sorted(set(given) - set(PROPS_KEYS))
+    if unknown:
+        raise EnsembleCaseError(
+            f"{key}.{unknown[0]}", f"one of the keys {', '.join(PROPS_KEYS)}", unknown[0], source
+        )
+    props = _props_defaults()
+    for k, v in given.items():
+        if k == "unloading":
+            if v not in ("parallel", "secant"):
+                raise EnsembleCaseError(f"{key}.unloading", "'parallel' or 'secant'", v, source)
+        elif v is None and props[k] is None:
+            pass
+        elif not (_is_number(v) and math.isfinite(v) and v > 0):
+            raise EnsembleCaseError(
+                f"{key}.{k}", f"a positive finite number in {_PROPS_DOC[k]}", v, source
+            )
+        else:
+            v = float(v)
+        props[k] = v
+    return props
+
+
+def _check_control(given: Any, source: str | None) -> dict[str, Any]:
+    from partfrac.solvers.events import SolverOptions
+
+    if not isinstance(given, Mapping):
+        raise EnsembleCaseError(
+            "ensemble.control", "a table of partfrac.run options", given, source
+        )
+    unknown = sorted(set(given) - set(CONTROL_KEYS))
+    if unknown:
+        raise EnsembleCaseError(
+            f"ensemble.control.{unknown[0]}",
+            f"one of the keys {', '.join(CONTROL_KEYS)}",
+            unknown[0],
+            source,
+        )
+    control = _control_defaults()
+    for k, v in given.items():
+        if k == "allow_snapback":
+            if not isinstance(v, bool):
+                raise EnsembleCaseError(f"ensemble.control.{k}", "true or false", v, source)
+        elif k == "max_steps":
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+                raise EnsembleCaseError(f"ensemble.control.{k}", "a positive integer", v, source)
+        elif v is None and control[k] is None:
+            pass
+        elif not (_is_number(v) and math.isfinite(v)):
+            raise EnsembleCaseError(f"ensemble.control.{k}", "a finite number", v, source)
+        else:
+            v = float(v)
+        control[k] = v
+    try:
+        SolverOptions(**control)
+    except ValueError as exc:  # "<key>: expected ..., got ..."
+        head, _, rest = str(exc).partition(": ")
+        expected, sep, _ = rest.removeprefix("expected ").rpartition(", got ")
+        key = head if head in CONTROL_KEYS else None
+        raise EnsembleCaseError(
+            "ensemble.control" if key is None else f"ensemble.control.{key}",
+            expected if sep else rest,
+            dict(control) if key is None else control[key],
+            source,
+        ) from None
+    return control
+
+
+@dataclass(frozen=True)
+class EnsembleCase:
+    """What an ensemble runs: sizes × property sets × seeds of one test, and how it is fitted.
+
+    Build it with :func:`load_case` (a TOML file), :meth:`from_mapping` (its parsed content),
+    or directly; the constructor checks every field and fills the defaults in.
+
+    Attributes
+    ----------
+    sizes
+        Paper specimen names (``"1A"``–``"1D"``, ``"2A"``, ``"2B"``, ``"3A"``), upper case.
+    props
+        Property sets, each the full keywords of :func:`partfrac.specimens.direct_tension`
+        (``G_f`` N/mm, ``f_t`` MPa, ``E_m`` MPa, ``E_a`` MPa, ``unloading``, ``beta``,
+        ``gamma``, ``thickness`` mm, ``grip_width`` mm); ``({},)`` means the paper's material.
+    root_seed
+        Non-negative integer: the :class:`numpy.random.SeedSequence` every packing is
+        spawned from.
+    control
+        Keywords of :func:`partfrac.run` (``stop_fraction``, ``max_displacement`` mm,
+        ``max_step`` mm, ``tol``, ``allow_snapback``, ``max_steps``), defaults filled in.
+    test
+        ``"tension"`` (direct tension; ``"bend"`` is not implemented yet).
+    seeds
+        Default seed indices (None: they must be given to :func:`run_ensemble`).
+    seeding
+        ``"spawn"`` (children of ``root_seed``, see the module doc) or ``"direct"``
+        (``default_rng(seed)``, the packings of ``partfrac tension --seed``).
+    d_a
+        Maximum aggregate size of the size effect law's X = d/d_a, mm.
+    f_u
+        Reference strength of the law, MPa (None: each property set's f_t).
+    figures
+        Also draw ``curve.png`` and ``cracks.png`` in every realisation's folder (slow:
+        about 0.3 s each).
+    n_resamples
+        Number of bootstrap resamples of the size effect fit.
+    bootstrap_seed
+        Seed of the bootstrap (None: ``root_seed``); property set j uses
+        ``np.random.default_rng([bootstrap_seed, j])``.
+    source
+        The file the case came from, for messages (or None).
+    """
+
+    sizes: tuple[str, ...] = ("1A",)
+    props: tuple[Mapping[str, Any], ...] = ({},)
+    root_seed: int = 0
+    control: Mapping[str, Any] = field(default_factory=dict)
+    test: str = "tension"
+    seeds: tuple[int, ...] | None = None
+    seeding: str = "spawn"
+    d_a: float = 12.0
+    f_u: float | None = None
+    figures: bool = False
+    n_resamples: int = 1000
+    bootstrap_seed: int | None = None
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        src = self.source
+        if not isinstance(self.test, str) or self.test not in _TESTS:
+            note = ""
+            if isinstance(self.test, str) and self.test in _NOT_YET:
+                note = f"{_NOT_YET[self.test]} tests are not implemented yet"
+            raise EnsembleCaseError("ensemble.test", "'tension'", self.test, src, note)
+        sizes = self.sizes
+        if isinstance(sizes, str) or not isinstance(sizes, Sequence) or not sizes:
+            raise EnsembleCaseError(
+                "ensemble.sizes", "a non-empty list of paper specimen names", sizes, src
+            )
+        from partfrac.geometry.gradation import PAPER_SPECIMENS
+
+        names = []
+        for i, s in enumerate(sizes):
+            name = s.strip().upper() if isinstance(s, str) else s
+            if name not in PAPER_SPECIMENS:
+                raise EnsembleCaseError(
+                    f"ensemble.sizes[{i}]", f"one of {', '.join(PAPER_SPECIMENS)}", s, src
+                )
+            if name in names:
+                raise EnsembleCaseError(f"ensemble.sizes[{i}]", "each size once", s, src)
+            names.append(name)
+        object.__setattr__(self, "sizes", tuple(names))
+        props = self.props
+        if isinstance(props, Mapping) or not isinstance(props, Sequence) or not props:
+            raise EnsembleCaseError(
+                "ensemble.props", "a non-empty list of tables such as [{G_f = 0.024}]", props, src
+            )
+        object.__setattr__(
+            self, "props", tuple(_check_props(j, p, src) for j, p in enumerate(props))
+        )
+        object.__setattr__(self, "control", _check_control(self.control, src))
+        for key, value in (("root_seed", self.root_seed), ("bootstrap.seed", self.bootstrap_seed)):
+            if key == "bootstrap.seed" and value is None:
+                continue
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+                raise EnsembleCaseError(f"ensemble.{key}", "a non-negative integer", value, src)
+        if self.seeds is not None:
+            object.__setattr__(
+                self, "seeds", parse_seeds(self.seeds, key="ensemble.seeds", source=src)
+            )
+        if self.seeding not in _SEEDINGS:
+            raise EnsembleCaseError("ensemble.seeding", "'spawn' or 'direct'", self.seeding, src)
+        if not (_is_number(self.d_a) and math.isfinite(self.d_a) and self.d_a > 0):
+            raise EnsembleCaseError("ensemble.d_a", "a positive number in mm", self.d_a, src)
+        object.__setattr__(self, "d_a", float(self.d_a))
+        if self.f_u is not None:
+            if not (_is_number(self.f_u) and math.isfinite(self.f_u) and self.f_u > 0):
+                raise EnsembleCaseError("ensemble.f_u", "a positive number in MPa", self.f_u, src)
+            object.__setattr__(self, "f_u", float(self.f_u))
+        if not isinstance(self.figures, bool):
+            raise EnsembleCaseError("ensemble.figures", "true or false", self.figures, src)
+        n = self.n_resamples
+        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 100_000):
+            raise EnsembleCaseError(
+                "ensemble.bootstrap.n_resamples", "an integer in [1, 100000]", n, src
+            )
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str | None = None) -> EnsembleCase:
+        """The case of a parsed TOML document (``{"ensemble": {...}}``)."""
+        if not isinstance(data, Mapping) or "ensemble" not in data:
+            raise EnsembleCaseError(
+                "ensemble", "an [ensemble] table", _Said("no such table"), source
+            )
+        extra = sorted(set(data) - {"ensemble"})
+        if extra:
+            raise EnsembleCaseError(
+                extra[0], "only the [ensemble] table", _Said(f"[{extra[0]}]"), source
+            )
+        table = data["ensemble"]
+        if not isinstance(table, Mapping):
+            raise EnsembleCaseError("ensemble", "a table", table, source)
+        unknown = sorted(set(table) - set(_ENSEMBLE_KEYS))
+        if unknown:
+            raise EnsembleCaseError(
+                f"ensemble.{unknown[0]}",
+                f"one of the keys {', '.join(_ENSEMBLE_KEYS)}",
+                unknown[0],
+                source,
+            )
+        boot = table.get("bootstrap", {})
+        if not isinstance(boot, Mapping):
+            raise EnsembleCaseError("ensemble.bootstrap", "a table", boot, source)
+        unknown = sorted(set(boot) - set(_BOOTSTRAP_KEYS))
+        if unknown:
+            raise EnsembleCaseError(
+                f"ensemble.bootstrap.{unknown[0]}",
+                "one of the keys n_resamples, seed",
+                unknown[0],
+                source,
+            )
+        kwargs: dict[str, Any] = {
+            k: table[k]
+            for k in ("test", "sizes", "root_seed", "seeds", "seeding", "d_a", "f_u", "figures")
+            if k in table
+        }
+        if "props" in table:
+            kwargs["props"] = table["props"]
+        kwargs["control"] = table.get("control", {})
+        if "n_resamples" in boot:
+            kwargs["n_resamples"] = boot["n_resamples"]
+        if "seed" in boot:
+            kwargs["bootstrap_seed"] = boot["seed"]
+        return cls(source=source, **kwargs)
+
+    def f_u_of(self, j: int) -> float:
+        """Reference strength of the law for property set ``j``, MPa."""
+        return float(self.props[j]["f_t"]) if self.f_u is None else float(self.f_u)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every field as plain JSON-ready values (the resolved case)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["props"] = [dict(p) for p in self.props]
+        out["control"] = dict(self.control)
+        out["sizes"] = list(self.sizes)
+        out["seeds"] = None if self.seeds is None else list(self.seeds)
+        return out
+
+
+def load_case(path: str | os.PathLike[str]) -> EnsembleCase:
+    """Read and check an ensemble case from a TOML file (see the module doc).
+
+    Raises
+    ------
+    EnsembleCaseError
+        (a ``ValueError``) naming the file and the key: a missing file, malformed TOML, an
+        unknown key, or a value of the wrong kind or out of range.
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise EnsembleCaseError("case", "an existing TOML file", str(p)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise EnsembleCaseError("case", "valid TOML", _Said(str(exc)), str(p)) from None
+    return EnsembleCase.from_mapping(data, source=str(p))
+
+
+_SEED_TOKEN = re.compile(r"^(\d+)(?:-(\d+))?$")
+
+
+def parse_seeds(
+    seeds: str | Iterable[int | str], *, key: str = "seeds", source: str | None = None
+) -> tuple[int, ...]:
+    """Seed indices from ``"0-99"``, ``"0 1 2"``, ``"0-9,20-29"`` or a list of integers.
+
+    Ranges include both ends. Returns the indices sorted ascending.
+
+    Raises
+    ------
+    EnsembleCaseError
+        Naming the token at fault: not a non-negative integer or range, a range that runs
+        backwards, a seed given twice, none at all, or more than 1,000,000.
+    """
+
+    def bad(expected: str, got: Any) -> EnsembleCaseError:
+        return EnsembleCaseError(key, expected, got, source)
+
+    if isinstance(seeds, str):
+        tokens: list[Any] = [t for t in re.split(r"[,\s]+", seeds.strip()) if t]
+    elif isinstance(seeds, Iterable):
+        tokens = []
+        for item in seeds:
+            if isinstance(item, str):
+                tokens.extend(t for t in re.split(r"[,\s]+", item.strip()) if t)
+            else:
+                tokens.append(item)
+    else:
+        raise bad("seed indices such as '0-99', '0 1 2' or '0-9,20-29'", seeds)
+    out: list[int] = []
+    for t in tokens:
+        if isinstance(t, bool) or not isinstance(t, int | str | np.integer):
+            raise bad("non-negative integers", t)
+        if isinstance(t, int | np.integer):
+            if t < 0:
+                raise bad("non-negative integers", int(t))
+            out.append(int(t))
+            continue
+        m = _SEED_TOKEN.match(t)
+        if m is None:
+            raise bad("a non-negative integer or a range such as 0-99 (both ends included)", t)
+        lo = int(m.group(1))
+        hi = lo if m.group(2) is None else int(m.group(2))
+        if hi < lo:
+            raise bad("a range whose end is not below its start", t)
+        if hi - lo + len(out) >= _MAX_SEEDS:
+            raise bad(f"at most {_MAX_SEEDS} seeds", t)
+        out.extend(range(lo, hi + 1))
+    if not out:
+        raise bad("at least one seed index", seeds)
+    uniq, counts = np.unique(np.array(out, dtype=np.int64), return_counts=True)
+    if np.any(counts > 1):
+        raise bad("each seed once", _Said(f"{uniq[counts > 1][:10].tolist()} repeated"))
+    return tuple(int(s) for s in uniq)
+
+
+# ---------------------------------------------------------------------------- realisations
+@dataclass(frozen=True)
+class Realisation:
+    """One (size, property set, seed index) of an ensemble.
+
+    Attributes
+    ----------
+    index
+        Realisation index ``k = seed · n_sizes · n_props + i_size · n_props + i_props``.
+    name
+        Its folder name, ``<size>_p<props_index>_seed<seed>``.
+    size, props_index, seed
+        Paper specimen name, index into :attr:`EnsembleCase.props`, seed index.
+    root_seed, seeding
+        As :class:`EnsembleCase`.
+    """
+
+    index: int
+    name: str
+    size: str
+    props_index: int
+    seed: int
+    root_seed: int
+    seeding: str = "spawn"
+
+    @property
+    def seed_sequence(self) -> np.random.SeedSequence:
+        """``SeedSequence(root_seed).spawn(index + 1)[index]`` (or ``SeedSequence(seed)``)."""
+        if self.seeding == "direct":
+            return np.random.SeedSequence(self.seed)
+        return np.random.SeedSequence(self.root_seed, spawn_key=(self.index,))
+
+    def rng(self) -> np.random.Generator:
+        """The Generator of this realisation's packing."""
+        if self.seeding == "direct":
+            return np.random.default_rng(self.seed)
+        return np.random.default_rng(self.seed_sequence)
+
+
+def realisations(
+    case: EnsembleCase, seeds: str | Iterable[int | str] | None = None
+) -> tuple[Realisation, ...]:
+    """The realisations of ``case`` for ``seeds`` (default ``case.seeds``).
+
+    Ordered by property set, then size (as listed), then seed.
+    """
+    seed_list = _seeds_of(case, seeds)
+    n_sizes, n_props = len(case.sizes), len(case.props)
+    return tuple(
+        Realisation(
+            index=s * n_sizes * n_props + i * n_props + j,
+            name=f"{size}_p{j}_seed{s}",
+            size=size,
+            props_index=j,
+            seed=s,
+            root_seed=case.root_seed,
+            seeding=case.seeding,
+        )
+        for j in range(n_props)
+        for i, size in enumerate(case.sizes)
+        for s in seed_list
+    )
+
+
+def _seeds_of(case: EnsembleCase, seeds: str | Iterable[int | str] | None) -> tuple[int, ...]:
+    if seeds is not None:
+        return parse_seeds(seeds)
+    if case.seeds is None:
+        raise EnsembleCaseError(
+            "seeds", "seed indices (--seeds, or seeds = ... in the case)", None, case.source
+        )
+    return case.seeds
+
+
+# ---------------------------------------------------------------------------- one attempt
+@dataclass(frozen=True)
+class _Fault:
+    """Test hook: realisation ``name`` misbehaves on its first ``times`` attempts.
+
+    ``kill``: the process kills itself with SIGKILL; ``raise``: the attempt raises
+    RuntimeError; ``block``: it writes its pid into the marker file and sleeps ``block_s``
+    seconds (for the test to kill it). Attempts are counted by marker files in
+    ``marker_dir``.
+    """
+
+    name: str
+    marker_dir: str
+    action: str = "kill"
+    times: int = 1
+    block_s: float = 60.0
+
+    def trigger(self, name: str) -> None:
+        if name != self.name:
+            return
+        folder = Path(self.marker_dir)
+        done = len(list(folder.glob(f"{name}.{self.action}.*")))
+        if done >= self.times:
+            return
+        marker = folder / f"{name}.{self.action}.{done}"
+        tmp = folder / f".{marker.name}.tmp"
+        tmp.write_text(f"{os.getpid()}\n", encoding="utf-8")
+        os.replace(tmp, marker)  # a reader sees the pid whole
+        if self.action == "kill":
+            os.kill(os.getpid(), signal.SIGKILL)
+        elif self.action == "raise":
+            raise RuntimeError(f"test fault in {name} (attempt {done + 1})")
+        elif self.action == "block":
+            time.sleep(self.block_s)
+
+
+@dataclass(frozen=True)
+class _Task:
+    """Everything one attempt needs (pickled to the workers)."""
+
+    realisation: Realisation
+    props: Mapping[str, Any]
+    control: Mapping[str, Any]
+    identity: Mapping[str, Any]
+    out_dir: str
+    figures: bool
+    in_pool: bool = False
+    faults: tuple[_Fault, ...] = ()
+
+
+def _identity(case: EnsembleCase, r: Realisation) -> dict[str, Any]:
+    """What makes a realisation's numbers: a rerun skips it only if this is unchanged."""
+    data = {
+        "test": case.test,
+        "size": r.size,
+        "seeding": case.seeding,
+        "root_seed": case.root_seed,
+        "seed": r.seed,
+        "spawn_key": list(r.seed_sequence.spawn_key),
+        "props": dict(case.props[r.props_index]),
+        "control": dict(case.control),
+    }
+    return json.loads(json.dumps(_plain(data)))  # as read back from JSON
+
+
+def _plain(value: Any) -> Any:
+    from partfrac.io.run_files import jsonable
+
+    return jsonable(value)
+
+
+def _tmp_dirs(out: Path, name: str) -> list[Path]:
+    return sorted(p for p in out.glob(f".tmp-{name}-*") if p.is_dir())
+
+
+def _earlier_attempts(out: Path, name: str) -> list[str]:
+    """What the failed earlier attempts of ``name`` left: one text per attempt."""
+    texts = []
+    for p in _tmp_dirs(out, name):
+        pid = p.name.removeprefix(f".tmp-{name}-").split("-")[0]
+        err = p / "error.txt"
+        if err.is_file():
+            lines = err.read_text(encoding="utf-8", errors="replace").strip().splitlines()
+            texts.append(lines[-1] if lines else f"attempt in process {pid} raised")
+        else:
+            texts.append(f"the process running it (pid {pid}) died")
+    return texts
+
+
+def _remove_tree(path: Path) -> None:
+    """Remove ``path`` (a folder or file), first moving it aside so the removal is atomic."""
+    if not path.exists():
+        return
+    aside = path.with_name(f".trash-{path.name}-{secrets.token_hex(4)}")
+    with contextlib.suppress(FileNotFoundError):
+        os.replace(path, aside)
+        if aside.is_dir():
+            shutil.rmtree(aside, ignore_errors=True)
+        else:
+            aside.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def _teardown_marker(out: Path, name: str, pid: int, active: bool) -> Iterator[None]:
+    """In a pool worker: if the pool terminates this process (SIGTERM) while it runs ``name``,
+    leave ``.interrupted-<name>-<pid>`` so the coordinator knows it was not the culprit."""
+    if not active:
+        yield
+        return
+    marker = out / f".interrupted-{name}-{pid}"
+
+    def on_term(signum: int, frame: Any) -> None:
+        try:
+            marker.touch()
+        finally:
+            os._exit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _attempt(task: _Task) -> dict[str, Any]:
+    """Run one realisation and write its folder; returns its record (also in ``done.json``)."""
+    from partfrac.api import run
+    from partfrac.io.particles_csv import write_particles_csv
+    from partfrac.io.run_files import atomic_path, write_curve_csv, write_run, write_summary_json
+    from partfrac.specimens.tension import direct_tension
+    from partfrac.studies import _run_record
+
+    r = task.realisation
+    out = Path(task.out_dir)
+    pid = os.getpid()
+    with _teardown_marker(out, r.name, pid, task.in_pool):
+        tmp = out / f".tmp-{r.name}-{pid}"
+        if tmp.exists():  # an earlier attempt in this very process: keep it, renamed, as evidence
+            os.replace(tmp, tmp.with_name(f"{tmp.name}-{secrets.token_hex(3)}"))
+        previous = _earlier_attempts(out, r.name)
+        tmp.mkdir(parents=True)
+        t0 = time.perf_counter()
+        try:
+            for fault in task.faults:
+                fault.trigger(r.name)
+            spec = direct_tension(r.size, seed=r.rng(), **task.props)
+            spec = dataclasses.replace(
+                spec,
+                parameters={**spec.parameters, "seed": r.seed, "realisation": dict(task.identity)},
+            )
+            result = run(spec, **task.control)
+            summary = result.summary()
+            if task.figures:
+                files = sorted(p.name for p in write_run(tmp, result, spec.particles).values())
+            else:
+                write_curve_csv(tmp / "curve.csv", result)
+                write_summary_json(tmp / "summary.json", result)
+                write_particles_csv(tmp / "particles.csv", spec.particles)
+                files = ["curve.csv", "particles.csv", "summary.json"]
+            record = _run_record(r.name, r.size, r.seed, spec, result)  # as the studies
+            record.update(
+                {
+                    "index": r.index,
+                    "props_index": r.props_index,
+                    "message": summary["message"],
+                    "dissipated_energy": float(summary["dissipated_energy"]),
+                    "external_work": float(summary["external_work"]),
+                    "attempt": len(previous) + 1,
+                    "previous_errors": previous,
+                    "host": socket.gethostname(),
+                    "pid": pid,
+                    "attempt_wall_time_s": time.perf_counter() - t0,
+                    "files": [*files, "done.json"],
+                    "case": dict(task.identity),
+                    "units": {
+                        "depth": "mm",
+                        "length": "mm",
+                        "peak_load": "N",
+                        "sigma_N": "MPa",
+                        "u_at_peak": "mm",
+                        "dissipated_energy": "N·mm",
+                        "external_work": "N·mm",
+                        "wall_time_s": "s (solver)",
+                        "attempt_wall_time_s": "s (packing, solving and writing)",
+                    },
+                }
+            )
+        except BaseException:
+            (tmp / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+            raise
+        final = out / r.name
+        _remove_tree(final)  # an incomplete folder (no done.json) of an earlier attempt
+        os.replace(tmp, final)
+        with atomic_path(final / "done.json") as t:
+            t.write_text(json.dumps(_plain(record), indent=2, allow_nan=False) + "\n", "utf-8")
+    return record
+
+
+def _read_done(out: Path, r: Realisation, identity: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The record of a complete realisation folder, None if it is not complete.
+
+    Raises
+    ------
+    EnsembleCaseError
+        If the folder holds a realisation of a different case.
+    """
+    path = out / r.name / "done.json"
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("name") != r.name or "case" not in record:
+        return None
+    if record["case"] != identity:
+        diff = sorted(
+            k
+            for k in set(identity) | set(record["case"])
+            if identity.get(k) != record["case"].get(k)
+        )
+        k = diff[0]
+        raise EnsembleCaseError(
+            "out_dir",
+            f"realisations of this case ({k} = {identity.get(k)!r}) or a fresh folder",
+            _Said(f"{path.parent} made with {k} = {record['case'].get(k)!r}"),
+        )
+    return record
+
+
+# ---------------------------------------------------------------------------- engines
+@dataclass
+class _Outcome:
+    record: dict[str, Any] | None = None
+    error: str | None = None
+
+
+Report = Callable[[str, _Outcome], None]
+
+
+def _describe(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _run_serial(tasks: Sequence[_Task], retries: int, report: Report) -> dict[str, Any]:
+    """Every realisation in this process, one after the other."""
+    for task in tasks:
+        name = task.realisation.name
+        out = Path(task.out_dir)
+        while True:
+            try:
+                report(name, _Outcome(record=_attempt(task)))
+                break
+            except Exception as exc:
+                if len(_tmp_dirs(out, name)) > retries:
+                    report(name, _Outcome(error=_describe(exc)))
+                    break
+    return {"kind": "serial", "workers": 1}
+
+
+def _run_pool(tasks: Sequence[_Task], workers: int, retries: int, report: Report) -> dict[str, Any]:
+    """A local process pool, restarted (and its torn-down realisations resubmitted) when a
+    worker process dies."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    ctx = multiprocessing.get_context(method)
+    queue = [dataclasses.replace(t, in_pool=True) for t in tasks]
+    raised: dict[str, int] = {}
+    restarts = stalls = 0
+    while queue:
+        broken: list[_Task] = []
+        progress = False
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(queue)), mp_context=ctx)
+        try:
+            futures = {pool.submit(_attempt, t): t for t in queue}
+            queue = []
+            for fut in as_completed(futures):
+                task = futures[fut]
+                name = task.realisation.name
+                try:
+                    record = fut.result()
+                except BrokenProcessPool:
+                    broken.append(task)
+                    continue
+                except Exception as exc:  # the attempt raised (its error.txt is left)
+                    raised[name] = raised.get(name, 0) + 1
+                    n = max(raised[name], len(_tmp_dirs(Path(task.out_dir), name)))
+                    if n > retries:
+                        report(name, _Outcome(error=_describe(exc)))
+                    else:
+                        queue.append(task)
+                    progress = True
+                    continue
+                report(name, _Outcome(record=record))
+                progress = True
+        except BaseException:  # KeyboardInterrupt: run nothing more
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        # the pool is shut down: every process it terminated has left its marker by now
+        if broken:
+            restarts += 1
+        for task in broken:
+            r = task.realisation
+            out = Path(task.out_dir)
+            written = _read_done(out, r, task.identity)
+            if written is not None:  # died after writing done.json
+                report(r.name, _Outcome(record=written))
+                progress = True
+                continue
+            for marker in out.glob(f".interrupted-{r.name}-*"):  # torn down, not the culprit
+                pid = marker.name.removeprefix(f".interrupted-{r.name}-")
+                _remove_tree(out / f".tmp-{r.name}-{pid}")
+                marker.unlink(missing_ok=True)
+            n = len(_tmp_dirs(out, r.name))
+            if n > retries:
+                report(
+                    r.name,
+                    _Outcome(
+                        error=f"BrokenProcessPool: the worker process running it died "
+                        f"in each of its {n} attempts"
+                    ),
+                )
+                progress = True
+            else:
+                progress = progress or n > 0
+                queue.append(task)
+        stalls = 0 if progress else stalls + 1
+        if stalls >= 3:
+            for task in queue:
+                report(
+                    task.realisation.name,
+                    _Outcome(
+                        error="BrokenProcessPool: the process pool broke 3 times in a row "
+                        "without finishing anything (can its worker processes start? see "
+                        "stderr)"
+                    ),
+                )
+            queue = []
+    return {"kind": "local", "workers": workers, "start_method": method, "restarts": restarts}
+
+
+def _run_dask(
+    tasks: Sequence[_Task], scheduler: str, retries: int, report: Report
+) -> dict[str, Any]:
+    """An existing Dask distributed cluster; lost workers are handled by Dask itself."""
+    try:
+        from distributed import Client, KilledWorker, as_completed
+    except ImportError as exc:
+        raise EnsembleCaseError(
+            "scheduler",
+            'dask distributed installed (pip install "dask[distributed]")',
+            scheduler,
+            note=str(exc),
+        ) from None
+    try:
+        client = Client(scheduler, timeout=_DASK_CONNECT_TIMEOUT_S, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise EnsembleCaseError(
+            "scheduler",
+            "the address of a running Dask scheduler (tcp://HOST:PORT)",
+            scheduler,
+            note=_describe(exc),
+        ) from None
+    token = secrets.token_hex(4)
+    with client:
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        futures = {
+            client.submit(
+                _attempt,
+                t,
+                key=f"partfrac-{t.realisation.name}-{token}",
+                pure=False,
+                retries=retries,
+            ): t
+            for t in tasks
+        }
+        for fut in as_completed(list(futures), loop=client.loop):
+            task = futures[fut]
+            try:
+                record = fut.result()
+            except KilledWorker as exc:
+                report(task.realisation.name, _Outcome(error=f"KilledWorker: {exc}"))
+            except Exception as exc:
+                report(task.realisation.name, _Outcome(error=_describe(exc)))
+            else:
+                report(task.realisation.name, _Outcome(record=record))
+            fut.release()
+    return {"kind": "dask", "scheduler": scheduler, "workers": n_workers}
+
+
+# ---------------------------------------------------------------------------- statistics
+@dataclass(frozen=True)
+class SizeEffectBootstrap:
+    """Percentile bootstrap of the size effect fit over realisations.
+
+    The realisations of each size are resampled with replacement (``n_resamples`` times,
+    with a seeded Generator), the law ``Y = A X + C`` is refitted to each resample exactly as
+    :func:`partfrac.analysis.size_effect.fit_size_effect` does, and the intervals are the
+    percentiles of B and λ₀ over the resamples with A > 0 and C > 0.
+
+    Attributes
+    ----------
+    n_resamples, n_valid
+        Resamples drawn, and those that could be fitted (A > 0, C > 0).
+    level
+        Confidence level of the intervals (0.95).
+    B, lambda0
+        B (dimensionless) and λ₀ (dimensionless, d₀/d_a) of every valid resample.
+    d_a, f_u
+        Reference size (mm) and strength (MPa) of the law.
+    """
+
+    n_resamples: int
+    n_valid: int
+    level: float
+    B: FloatArray
+    lambda0: FloatArray
+    d_a: float
+    f_u: float
+
+    def _ci(self, values: FloatArray) -> tuple[float, float]:
+        if values.size == 0:
+            return (math.nan, math.nan)
+        q = 50.0 * (1.0 - self.level)
+        lo, hi = np.percentile(values, [q, 100.0 - q])
+        return (float(lo), float(hi))
+
+    @property
+    def B_ci(self) -> tuple[float, float]:
+        """Percentile interval of B (dimensionless)."""
+        return self._ci(self.B)
+
+    @property
+    def lambda0_ci(self) -> tuple[float, float]:
+        """Percentile interval of λ₀ (dimensionless)."""
+        return self._ci(self.lambda0)
+
+    @property
+    def d0_ci(self) -> tuple[float, float]:
+        """Percentile interval of d₀ = λ₀ d_a, mm."""
+        lo, hi = self.lambda0_ci
+        return (lo * self.d_a, hi * self.d_a)
+
+    def band(self, d: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Pointwise percentile band of the law σ_N(d) (MPa) at depths ``d`` (mm)."""
+        dd = np.asarray(d, dtype=np.float64).reshape(-1)
+        if self.B.size == 0:
+            nan = np.full(dd.shape, np.nan)
+            return nan, nan.copy()
+        curves = (self.B * self.f_u)[:, None] / np.sqrt(
+            1.0 + dd[None, :] / (self.lambda0 * self.d_a)[:, None]
+        )
+        q = 50.0 * (1.0 - self.level)
+        lo, hi = np.percentile(curves, [q, 100.0 - q], axis=0)
+        return lo, hi
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain numbers (for JSON)."""
+        return {
+            "method": BOOTSTRAP_METHOD,
+            "level": self.level,
+            "n_resamples": self.n_resamples,
+            "n_valid": self.n_valid,
+            "B_ci": list(self.B_ci),
+            "lambda0_ci": list(self.lambda0_ci),
+            "d0_ci": list(self.d0_ci),
+        }
+
+
+def _resample_indices(d: FloatArray, n: int, rng: np.random.Generator) -> NDArray[np.int64]:
+    """``(n, d.size)`` indices: each row resamples, with replacement, within each size."""
+    order = np.argsort(d, kind="stable")
+    sizes, start, count = np.unique(d[order], return_index=True, return_counts=True)
+    cols = []
+    for s, c in zip(start, count, strict=True):  # a few sizes
+        cols.append(order[s + rng.integers(0, c, size=(n, c))])
+    return np.concatenate(cols, axis=1).astype(np.int64)
+
+
+def _fit_rows(X: FloatArray, Y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Slope A and intercept C of ``Y[i] = A X + C`` for every row (the formulas of
+    :func:`partfrac.analysis.size_effect.fit_size_effect`; X is the same in every row)."""
+    xm = X.mean()
+    sxx = ((X - xm) ** 2).sum()
+    ym = Y.mean(axis=1)
+    A = ((X - xm)[None, :] * (Y - ym[:, None])).sum(axis=1) / sxx
+    constant = np.all(Y == Y[:, :1], axis=1)
+    A = np.where(constant, 0.0, A)
+    C = np.where(constant, Y[:, 0], ym - A * xm)
+    return A, C
+
+
+def bootstrap_size_effect(
+    d: ArrayLike,
+    sigma_N: ArrayLike,
+    *,
+    d_a: float = 12.0,
+    f_u: float = 3.0,
+    n_resamples: int = 1000,
+    rng: np.random.Generator,
+    level: float = 0.95,
+) -> SizeEffectBootstrap:
+    """Percentile bootstrap intervals of B and λ₀ of the size effect law.
+
+    Parameters
+    ----------
+    d
+        Depth of each realisation, mm (a depth repeated for the realisations of one size).
+    sigma_N
+        Nominal strength of each realisation, MPa.
+    d_a
+        Maximum aggregate size, mm.
+    f_u
+        Reference strength, MPa.
+    n_resamples
+        Number of resamples (each resamples the realisations of every size with replacement,
+        keeping the number per size).
+    rng
+        The Generator of the resampling.
+    level
+        Confidence level in (0, 1).
+
+    Returns
+    -------
+    SizeEffectBootstrap
+        B and λ₀ of the resamples that could be fitted, their intervals and the band.
+
+    Raises
+    ------
+    ValueError
+        For inputs that :func:`partfrac.analysis.size_effect.fit_size_effect` refuses
+        (lengths, non-positive values, fewer than 2 sizes), or a bad ``n_resamples``/``level``.
+    """
+    from partfrac.analysis.size_effect import fit_size_effect
+
+    fit = fit_size_effect(d, sigma_N, d_a=d_a, f_u=f_u)  # checks the data (may raise)
+    if not (isinstance(n_resamples, int) and n_resamples >= 1):
+        raise ValueError(f"n_resamples: expected a positive integer, got {n_resamples!r}")
+    if not (0.0 < level < 1.0):
+        raise ValueError(f"level: expected a confidence level in (0, 1), got {level!r}")
+    idx = _resample_indices(fit.d, n_resamples, rng)
+    X = fit.d[idx[0]] / fit.d_a  # the same multiset of depths in every row, in the same order
+    Y = (fit.f_u / fit.sigma_N[idx]) ** 2
+    A, C = _fit_rows(X, Y)
+    ok = (A > 0) & (C > 0)
+    return SizeEffectBootstrap(
+        n_resamples=n_resamples,
+        n_valid=int(ok.sum()),
+        level=level,
+        B=C[ok] ** -0.5,
+        lambda0=C[ok] / A[ok],
+        d_a=fit.d_a,
+        f_u=fit.f_u,
+    )
+
+
+def _moments(values: FloatArray) -> dict[str, float | int]:
+    n = int(values.size)
+    mean = float(values.mean()) if n else math.nan
+    std = float(values.std(ddof=1)) if n > 1 else math.nan
+    return {"n": n, "mean": mean, "std": std, "cv": std / mean if mean else math.nan}
+
+
+def _group(
+    case: EnsembleCase, j: int, records: Sequence[Mapping[str, Any]]
+) -> tuple[dict[str, Any], SizeEffectSeries]:
+    """Statistics by size and the fit of property set ``j``; also the plot series."""
+    from partfrac.analysis.size_effect import fit_size_effect
+    from partfrac.plots.ensemble_plots import SizeEffectSeries
+
+    mine = [r for r in records if r["props_index"] == j and r["status"] == "completed"]
+    stats: dict[str, Any] = {}
+    for size in case.sizes:
+        of_size = [r for r in mine if r["size"] == size]
+        entry: dict[str, Any] = {"n": len(of_size)}
+        if of_size:
+            entry["depth"] = float(of_size[0]["depth"])
+        for q in QUANTITIES:
+            entry[q] = _moments(np.array([float(r[q]) for r in of_size], dtype=np.float64))
+        stats[size] = entry
+    d = np.array([r["depth"] for r in mine], dtype=np.float64)
+    s = np.array([r["sigma_N"] for r in mine], dtype=np.float64)
+    f_u = case.f_u_of(j)
+    keys = ("A", "C", "B", "lambda0", "d0")
+    fit_out: dict[str, Any] = {k: None for k in keys}
+    fit_out.update({f"{k}_stderr": None for k in keys})
+    fit_out.update({"r2": None, "n": int(d.size), "d_a": case.d_a, "f_u": f_u, "error": None})
+    fit_out.update({"B_ci95": None, "lambda0_ci95": None, "d0_ci95": None, "bootstrap": None})
+    label = ", ".join(
+        f"{k} = {case.props[j][k]:g}" for k in ("G_f", "f_t") if case.props[j][k] is not None
+    )
+    series = SizeEffectSeries(label=f"p{j} ({label})", d=d, sigma_N=s)
+    fit: SizeEffectFit | None = None
+    try:
+        fit = fit_size_effect(d, s, d_a=case.d_a, f_u=f_u)
+    except ValueError as exc:  # fewer than 2 sizes, or no size effect (SizeEffectFitError)
+        fit_out["error"] = str(exc)
+    if fit is not None:
+        for k in keys:
+            fit_out[k] = getattr(fit, k)
+            fit_out[f"{k}_stderr"] = getattr(fit, f"{k}_stderr")
+        fit_out["r2"] = fit.r2
+        seed = case.root_seed if case.bootstrap_seed is None else case.bootstrap_seed
+        boot = bootstrap_size_effect(
+            d,
+            s,
+            d_a=case.d_a,
+            f_u=f_u,
+            n_resamples=case.n_resamples,
+            rng=np.random.default_rng([seed, j]),
+        )
+        fit_out["B_ci95"] = list(boot.B_ci)
+        fit_out["lambda0_ci95"] = list(boot.lambda0_ci)
+        fit_out["d0_ci95"] = list(boot.d0_ci)
+        fit_out["bootstrap"] = {**boot.as_dict(), "seed": [seed, j]}
+        grid = np.geomspace(d.min() / 1.5, d.max() * 1.5, 60)
+        lo, hi = boot.band(grid)
+        series = dataclasses.replace(
+            series, d_law=grid, sigma_law=fit.predict(grid), band_low=lo, band_high=hi
+        )
+    group = {
+        "props_index": j,
+        "props": dict(case.props[j]),
+        "n_used": len(mine),
+        "excluded": [
+            {"name": r["name"], "status": r["status"]}
+            for r in records
+            if r["props_index"] == j and r["status"] != "completed"
+        ],
+        "statistics": stats,
+        "fit": fit_out,
+    }
+    return group, series
+
+
+# ---------------------------------------------------------------------------- the ensemble
+@dataclass(frozen=True)
+class EnsembleSummary:
+    """What :func:`run_ensemble` did and found (also written to ``summary.json``).
+
+    Attributes
+    ----------
+    status
+        ``"completed"`` if every realisation is complete, else ``"incomplete"``.
+    out_dir
+        The ensemble's folder.
+    engine
+        How it ran: ``kind`` (``serial``, ``local`` or ``dask``), ``workers`` and the engine's
+        details (``restarts`` of the local pool, ``scheduler`` address).
+    n_realisations, n_completed, n_skipped, n_failed, n_retried
+        Realisations of the ensemble; complete at the end (including skipped ones); skipped
+        because a previous run had completed them; failed; completed or failed after more
+        than one attempt.
+    records
+        The record (``done.json``) of every complete realisation, in realisation order
+        (property set, size, seed): ``sigma_N`` MPa, ``u_at_peak`` mm, ``dissipated_energy``
+        N·mm, ``depth`` mm, ``status``, ``attempt``, ...
+    failed
+        ``{"name", "error", "attempts"}`` of every failed realisation.
+    retried
+        ``{"name", "attempts", "errors"}`` of every realisation that needed more than one
+        attempt (``errors``: those of the failed attempts).
+    groups
+        Per property set: ``props``, ``statistics`` (per size: n, depth, and n/mean/std/cv
+        of ``sigma_N``, ``u_at_peak``, ``dissipated_energy``), ``fit`` (A, C, B, lambda0, d0,
+        their ``*_stderr``, ``B_ci95``/``lambda0_ci95``/``d0_ci95`` by bootstrap, ``error``).
+    files
+        ``summary``, ``realisations`` (CSV), ``figure`` (``ensemble.png``).
+    wall_time_s
+        Wall time of the call, s.
+    """
+
+    status: str
+    out_dir: Path
+    engine: Mapping[str, Any]
+    n_realisations: int
+    n_completed: int
+    n_skipped: int
+    n_failed: int
+    n_retried: int
+    records: tuple[Mapping[str, Any], ...]
+    failed: tuple[Mapping[str, Any], ...]
+    retried: tuple[Mapping[str, Any], ...]
+    groups: tuple[Mapping[str, Any], ...]
+    files: Mapping[str, Path]
+    wall_time_s: float
+
+    def column(
+        self, key: str, *, size: str | None = None, props_index: int | None = None
+    ) -> FloatArray:
+        """``key`` (e.g. ``"sigma_N"``) of the complete realisations, in realisation order,
+        optionally of one size and/or property set, as float64."""
+        return np.array(
+            [
+                r[key]
+                for r in self.records
+                if (size is None or r["size"] == size.upper())
+                and (props_index is None or r["props_index"] == props_index)
+            ],
+            dtype=np.float64,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready content of ``summary.json`` (without the records)."""
+        return {
+            "status": self.status,
+            "out_dir": str(self.out_dir),
+            "engine": dict(self.engine),
+            "n_realisations": self.n_realisations,
+            "n_completed": self.n_completed,
+            "n_skipped": self.n_skipped,
+            "n_failed": self.n_failed,
+            "n_retried": self.n_retried,
+            "failed": [dict(f) for f in self.failed],
+            "retried": [dict(r) for r in self.retried],
+            "groups": [dict(g) for g in self.groups],
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+def check_engine(
+    workers: int | None, scheduler: str | None, retries: int
+) -> tuple[int | None, str | None]:
+    """Check the engine arguments of :func:`run_ensemble` (e.g. before a long packing).
+
+    Returns
+    -------
+    tuple
+        ``(workers, scheduler)``: the number of local workers (``os.cpu_count()`` for None)
+        and None, or None and the stripped scheduler address.
+
+    Raises
+    ------
+    EnsembleCaseError
+        Naming ``workers``, ``scheduler`` or ``retries``.
+    """
+    if not (isinstance(retries, int) and not isinstance(retries, bool) and retries >= 0):
+        raise EnsembleCaseError("retries", "a non-negative integer", retries)
+    if scheduler is not None:
+        if workers is not None:
+            raise EnsembleCaseError(
+                "workers", "no --workers with --scheduler (the cluster has its own)", workers
+            )
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise EnsembleCaseError("scheduler", "an address such as tcp://HOST:8786", scheduler)
+        scheme, sep, rest = scheduler.strip().partition("://")
+        if not sep or scheme not in ("tcp", "tls", "ws", "wss", "inproc", "ucx") or not rest:
+            raise EnsembleCaseError(
+                "scheduler", "a Dask scheduler address such as tcp://HOST:8786", scheduler
+            )
+        return None, scheduler.strip()
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+        raise EnsembleCaseError("workers", "a positive integer", workers)
+    return workers, None
+
+
+def _as_case(case: EnsembleCase | Mapping[str, Any] | str | os.PathLike[str]) -> EnsembleCase:
+    if isinstance(case, EnsembleCase):
+        return case
+    if isinstance(case, Mapping):
+        return EnsembleCase.from_mapping(case)
+    return load_case(case)
+
+
+def _clean_leftovers(out: Path, names: Iterable[str]) -> int:
+    n = 0
+    for name in names:
+        for p in [*_tmp_dirs(out, name), *out.glob(f".interrupted-{name}-*")]:
+            _remove_tree(p)
+            n += 1
+    for p in out.glob(".trash-*"):
+        _remove_tree(p)
+    return n
+
+
+def _write_csv(path: Path, records: Sequence[Mapping[str, Any]]) -> Path:
+    from partfrac.io.run_files import atomic_path
+
+    cols = [
+        "name",
+        "size",
+        "props_index",
+        "seed",
+        "index",
+        "depth",
+        "status",
+        "peak_load",
+        "sigma_N",
+        "u_at_peak",
+        "dissipated_energy",
+        "n_steps",
+        "post_peak_slope",
+        "attempt",
+        "wall_time_s",
+    ]
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in records:
+            w.writerow([repr(v) if isinstance(v, float) else v for v in (r[c] for c in cols)])
+    return path
+
+
+def run_ensemble(
+    case: EnsembleCase | Mapping[str, Any] | str | os.PathLike[str],
+    seeds: str | Iterable[int | str] | None,
+    out_dir: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retries: int = 1,
+    progress: Callable[[str], None] | None = None,
+    _faults: Sequence[_Fault] = (),
+) -> EnsembleSummary:
+    """Run every realisation of ``case`` for ``seeds``, then summarise and fit.
+
+    Parameters
+    ----------
+    case
+        An :class:`EnsembleCase`, a TOML file (see the module doc) or its parsed content.
+    seeds
+        Seed indices: ``"0-99"``, ``"0 1 2"``, ``"0-9,20-29"`` or integers (None: the case's
+        ``seeds``).
+    out_dir
+        The ensemble's folder (created): one folder per realisation
+        (``<size>_p<j>_seed<seed>``: ``curve.csv``, ``summary.json``, ``particles.csv``,
+        ``done.json``), ``summary.json``, ``realisations.csv`` and ``ensemble.png``. With a
+        Dask scheduler, it must be visible to every worker at the same absolute path.
+    workers
+        Processes of the local pool (default ``os.cpu_count()``); 1 runs in this process.
+    scheduler
+        Address of a running Dask distributed scheduler (``tcp://HOST:PORT``) to run on
+        instead (not with ``workers``).
+    retries
+        Reruns of a realisation whose attempt failed (its process died, or it raised).
+    progress
+        Called with one line of text as each realisation completes or fails.
+
+    Returns
+    -------
+    EnsembleSummary
+        Counts, records, statistics and fits (see the class); ``status`` is ``"incomplete"``
+        if a realisation failed, which is reported there, not raised.
+
+    Raises
+    ------
+    EnsembleCaseError
+        (a ``ValueError``) for a bad case, seeds, engine argument, an unreachable scheduler,
+        or an ``out_dir`` holding realisations of a different case.
+
+    Notes
+    -----
+    Run one ensemble at a time in a folder: a call removes the leftovers (``.tmp-*``) of
+    the realisations it is about to run.
+    """
+    t0 = time.perf_counter()
+    case = _as_case(case)
+    reals = realisations(case, seeds)
+    workers, scheduler = check_engine(workers, scheduler, retries)
+    out = Path(out_dir).resolve()
+    if out.exists() and not out.is_dir():
+        raise EnsembleCaseError("out_dir", "a folder", _Said(f"the existing file {out}"))
+    out.mkdir(parents=True, exist_ok=True)
+    identities = {r.name: _identity(case, r) for r in reals}
+    done: dict[str, dict[str, Any]] = {}
+    for r in reals:
+        rec = _read_done(out, r, identities[r.name])
+        if rec is not None:
+            done[r.name] = rec
+    skipped = set(done)
+    todo = [r for r in reals if r.name not in done]
+    _clean_leftovers(out, (r.name for r in todo))
+    tasks = [
+        _Task(
+            realisation=r,
+            props=case.props[r.props_index],
+            control=case.control,
+            identity=identities[r.name],
+            out_dir=str(out),
+            figures=case.figures,
+            faults=tuple(_faults),
+        )
+        for r in sorted(todo, key=lambda r: (-_depth(r.size), r.index))  # largest first
+    ]
+    failed: dict[str, dict[str, Any]] = {}
+    n_total = len(reals)
+
+    def report(name: str, outcome: _Outcome) -> None:
+        if outcome.record is not None:
+            done[name] = outcome.record
+            line = f"sigma_N {outcome.record['sigma_N']:.6g} MPa ({outcome.record['status']})"
+        else:
+            earlier = _earlier_attempts(out, name)
+            failed[name] = {
+                "name": name,
+                "error": outcome.error,
+                "attempts": max(len(earlier), 1),
+                "errors": earlier,
+            }
+            line = f"FAILED: {outcome.error}"
+        if progress is not None:
+            progress(f"[{len(done) + len(failed)}/{n_total}] {name}: {line}")
+
+    engine: dict[str, Any]
+    if not tasks:
+        engine = {"kind": "none", "workers": 0}
+    elif scheduler is not None:
+        engine = _run_dask(tasks, scheduler, retries, report)
+    elif workers == 1:
+        engine = _run_serial(tasks, retries, report)
+    else:
+        assert workers is not None
+        engine = _run_pool(tasks, workers, retries, report)
+    _clean_leftovers(out, (t.realisation.name for t in tasks))
+
+    records = tuple(done[r.name] for r in reals if r.name in done)
+    retried = tuple(
+        {"name": r["name"], "attempts": r["attempt"], "errors": r["previous_errors"]}
+        for r in records
+        if r["attempt"] > 1 and r["name"] not in skipped
+    ) + tuple(
+        {"name": f["name"], "attempts": f["attempts"], "errors": f["errors"]}
+        for f in failed.values()
+        if f["attempts"] > 1
+    )
+    groups_series = [_group(case, j, records) for j in range(len(case.props))]
+    files = {
+        "summary": out / "summary.json",
+        "realisations": out / "realisations.csv",
+        "figure": out / "ensemble.png",
+    }
+    summary = EnsembleSummary(
+        status="completed" if len(records) == n_total else "incomplete",
+        out_dir=out,
+        engine=engine,
+        n_realisations=n_total,
+        n_completed=len(records),
+        n_skipped=len(skipped),
+        n_failed=len(failed),
+        n_retried=len(retried),
+        records=records,
+        failed=tuple(
+            {"name": f["name"], "error": f["error"], "attempts": f["attempts"]}
+            for r in reals
+            if (f := failed.get(r.name)) is not None
+        ),
+        retried=retried,
+        groups=tuple(g for g, _ in groups_series),
+        files=files,
+        wall_time_s=time.perf_counter() - t0,
+    )
+    _write_summary(summary, case, reals, [sr for _, sr in groups_series])
+    return summary
+
+
+def run_size_effect(
+    sizes: Iterable[str],
+    seeds: Iterable[int],
+    out_dir: str | os.PathLike[str],
+    *,
+    specimen_kwargs: Mapping[str, Any] | None = None,
+    d_a: float = 12.0,
+    f_u: float | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retries: int = 1,
+    progress: Callable[[str], None] | None = None,
+    **run_kwargs: Any,
+) -> dict[str, Any]:
+    """:func:`partfrac.studies.tension_size_effect` on a process pool or a Dask cluster.
+
+    The same runs (every size with every seed, packed with ``default_rng(seed)``: the case's
+    ``seeding = "direct"``), so the same numbers, and the same ``fit.json``,
+    ``regression.png``, ``size_effect.png`` and ``normalized_curves.png``; the runs are the
+    ensemble's realisation folders (``<size>_p0_seed<seed>``), beside the ensemble's own
+    ``summary.json``, ``realisations.csv`` and ``ensemble.png`` (with bootstrap intervals).
+
+    Parameters
+    ----------
+    sizes, seeds, out_dir, specimen_kwargs, d_a, f_u, run_kwargs
+        As :func:`partfrac.studies.tension_size_effect` (``d_a`` mm, ``f_u`` MPa, default
+        the matrix strength f_t; material in N/mm and MPa).
+    workers, scheduler, retries, progress
+        As :func:`run_ensemble`.
+
+    Returns
+    -------
+    dict
+        The content of ``fit.json`` (as :func:`partfrac.studies.tension_size_effect`), plus
+        ``n_failed`` and ``failed`` (name, error, attempts) of the runs that failed: they
+        are left out of the fit.
+    """
+    from partfrac.analysis.peak import normalized_curve
+    from partfrac.studies import _fit_and_write
+
+    props = dict(specimen_kwargs or {})
+    case = EnsembleCase(
+        sizes=tuple(sizes),
+        props=(props,),
+        control=dict(run_kwargs),
+        seeding="direct",
+        d_a=d_a,
+        f_u=f_u,
+    )
+    summary = run_ensemble(
+        case,
+        list(seeds),
+        out_dir,
+        workers=workers,
+        scheduler=scheduler,
+        retries=retries,
+        progress=progress,
+    )
+    records = [{**r, "dir": r["name"]} for r in summary.records]
+    curves: dict[str, tuple[FloatArray, FloatArray]] = {}
+    for size in case.sizes:  # the first seed of each size, as the serial study
+        first = next((r for r in records if r["size"] == size), None)
+        if first is None or not first["peak_load"] > 0:
+            continue
+        with (summary.out_dir / first["name"] / "curve.csv").open(encoding="utf-8") as fh:
+            names = fh.readline().strip().split(",")
+            table = np.loadtxt(fh, delimiter=",", ndmin=2)
+        u, P = table[:, names.index("u")], table[:, names.index("P")]
+        label = f"{size} (seed {first['seed']}), d = {first['depth']:g} mm"
+        curves[label] = normalized_curve(u, P)
+    data, _ = _fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))
+    data["n_failed"] = summary.n_failed
+    data["failed"] = [dict(f) for f in summary.failed]
+    return data
+
+
+def _depth(size: str) -> float:
+    from partfrac.geometry.gradation import paper_box
+
+    return float(paper_box(size).depth)
+
+
+def _write_summary(
+    summary: EnsembleSummary,
+    case: EnsembleCase,
+    reals: Sequence[Realisation],
+    series: Sequence[SizeEffectSeries],
+) -> None:
+    from partfrac.io.run_files import atomic_path
+    from partfrac.plots.ensemble_plots import plot_ensemble
+
+    data = summary.as_dict()
+    data["case"] = case.as_dict()
+    data["seeds"] = sorted({r.seed for r in reals})
+    data["ci_method"] = BOOTSTRAP_METHOD
+    data["units"] = {
+        **QUANTITIES,
+        "depth": "mm",
+        "d_a": "mm",
+        "d0": "mm",
+        "f_u": "MPa",
+        "B": "1",
+        "lambda0": "1",
+        "wall_time_s": "s",
+    }
+    files = summary.files
+    data["files"] = {k: p.name for k, p in files.items()}
+    _write_csv(files["realisations"], summary.records)
+    with atomic_path(files["figure"]) as tmp:  # the temporary name keeps the .png suffix
+        plot_ensemble(
+            series,
+            tmp,
+            title=f"{summary.n_completed} realisations"
+            + (
+                "; band: 95 % percentile bootstrap"
+                if any(x.band_low is not None for x in series)
+                else ""
+            ),
+        )
+    with atomic_path(files["summary"]) as tmp:
+        tmp.write_text(json.dumps(_plain(data), indent=2, allow_nan=False) + "\n", "utf-8")
+
+
+# ---------------------------------------------------------------------------- command line
+def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--workers``, ``--scheduler`` and ``--retries`` (for ``partfrac size-effect`` too)."""
+    eng = parser.add_argument_group("parallel runs")
+    eng.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="processes of the local pool (default: the number of CPUs); 1 runs in this process",
+    )
+    eng.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on an existing Dask distributed cluster, e.g. tcp://HOST:8786 (the output "
+        "folder must be visible to every worker at the same path)",
+    )
+    eng.add_argument(
+        "--retries",
+        type=int,
+        default=1,
+        metavar="N",
+        help="reruns of a realisation whose worker died or that raised (default 1)",
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the flags of ``partfrac ensemble`` to an argparse (sub)parser.
+
+    ``CASE`` (TOML file), ``--seeds``, ``--out``, ``--workers``, ``--scheduler``,
+    ``--retries``, ``--figures``, ``--quiet``; run them with :func:`main_from_args` (or
+    :func:`prepare`, which returns the job).
+    """
+    parser.add_argument("case", type=Path, metavar="CASE", help="ensemble case, a TOML file")
+    parser.add_argument(
+        "--seeds",
+        nargs="+",
+        default=None,
+        metavar="SEEDS",
+        help="seed indices: 0-99, 0 1 2 or 0-9,20-29 (default: seeds in the case)",
+    )
+    parser.add_argument(
+        "--out", required=True, type=Path, help="output folder (a rerun skips completed runs)"
+    )
+    add_engine_arguments(parser)
+    parser.add_argument(
+        "--figures",
+        action="store_true",
+        help="also draw curve.png and cracks.png of every realisation (about 0.3 s each)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def _report_text(s: EnsembleSummary) -> str:
+    eng = dict(s.engine)
+    how = {
+        "serial": "in this process",
+        "local": f"local pool, {eng.get('workers')} workers",
+        "dask": f"Dask at {eng.get('scheduler')}, {eng.get('workers')} workers",
+        "none": "nothing to run",
+    }.get(str(eng.get("kind")), str(eng))
+    lines = [
+        f"partfrac ensemble: {s.status}: {s.n_completed} of {s.n_realisations} realisations "
+        f"complete ({s.n_skipped} already done), {s.n_failed} failed, {s.n_retried} retried",
+        f"  engine  {how}" + (f", {eng['restarts']} pool restarts" if eng.get("restarts") else ""),
+    ]
+    for g in s.groups:
+        p = g["props"]
+        lines.append(f"  p{g['props_index']}  G_f = {p['G_f']:g} N/mm, f_t = {p['f_t']:g} MPa")
+        for size, st in g["statistics"].items():
+            sig = st["sigma_N"]
+            if st["n"]:
+                lines.append(
+                    f"    {size:3s} n = {st['n']:<4d} sigma_N = {sig['mean']:.4g} MPa "
+                    f"(std {sig['std']:.3g}, CV {sig['cv']:.3g})"
+                )
+        f = g["fit"]
+        if f["error"] is None:
+            b, lam = f["B_ci95"], f["lambda0_ci95"]
+            lines.append(
+                f"    fit B = {f['B']:.4g} ± {f['B_stderr']:.3g} (95 % bootstrap "
+                f"{b[0]:.4g}..{b[1]:.4g}), lambda0 = {f['lambda0']:.4g} ± "
+                f"{f['lambda0_stderr']:.3g} ({lam[0]:.4g}..{lam[1]:.4g})"
+            )
+        else:
+            lines.append(f"    fit: {f['error']}")
+    for f in s.failed:
+        lines.append(f"  failed  {f['name']}: {f['error']}")
+    lines.append(f"  output  {s.out_dir}")
+    return "\n".join(lines)
+
+
+_FLAGS = {
+    "seeds": "--seeds",
+    "workers": "--workers",
+    "scheduler": "--scheduler",
+    "retries": "--retries",
+    "out_dir": "--out",
+}
+
+
+def _error_line(exc: BaseException) -> str:
+    message = " ".join(str(exc).split())
+    head, sep, rest = message.partition(":")
+    if sep and head in _FLAGS:
+        message = f"{_FLAGS[head]}:{rest}"
+    return f"partfrac: error: {message}"
+
+
+def prepare(args: argparse.Namespace) -> Callable[[], int]:
+    """Check the input of ``partfrac ensemble`` (parsed by :func:`add_arguments`); returns the
+    job, which runs the ensemble and returns the exit code (0 all complete, 1 some failed,
+    2 an unreachable scheduler or an out folder of another case).
+
+    Raises
+    ------
+    EnsembleCaseError
+        (a ``ValueError``) for a bad case file, seeds or engine flags.
+    """
+    case = load_case(args.case)
+    if args.figures:
+        case = dataclasses.replace(case, figures=True)
+    seeds = None if args.seeds is None else " ".join(args.seeds)
+    realisations(case, seeds)  # checks the seeds
+    check_engine(args.workers, args.scheduler, args.retries)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise EnsembleCaseError("out_dir", "a folder", _Said(f"the existing file {out}"))
+
+    def job() -> int:
+        say = None if args.quiet else print
+        try:
+            s = run_ensemble(
+                case,
+                seeds,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                retries=args.retries,
+                progress=say,
+            )
+        except EnsembleCaseError as exc:
+            print(_error_line(exc), file=sys.stderr)
+            return 2
+        if not args.quiet:
+            print(_report_text(s))
+        return 0 if s.status == "completed" else 1
+
+    return job
+
+
+def main_from_args(args: argparse.Namespace) -> int:
+    """Run ``partfrac ensemble`` from parsed arguments; returns the exit code (0 every
+    realisation complete, 1 some failed, 2 bad input reported as one line on stderr)."""
+    try:
+        job = prepare(args)
+    except (ValueError, OSError) as exc:
+        print(_error_line(exc), file=sys.stderr)
+        return 2
+    return job()

@@ -1,0 +1,111 @@
+"""Ensembles on a real Dask cluster (LocalCluster, two worker processes on 127.0.0.1): the
+same numbers as the local engines, reruns that skip, and a worker killed mid-run."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from partfrac.ensemble import EnsembleCase, EnsembleCaseError, _Fault, run_ensemble
+
+distributed = pytest.importorskip("distributed")
+
+CASE = EnsembleCase(sizes=("1A", "2A"), root_seed=3, n_resamples=200)
+QUANTITIES = ("sigma_N", "u_at_peak", "dissipated_energy")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cl:
+        yield cl
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """1A and 2A with 2 seeds, run in this process."""
+    return run_ensemble(CASE, "0-1", tmp_path_factory.mktemp("serial"), workers=1)
+
+
+def _worker_pids(cluster) -> set[int]:
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        return set(client.run(os.getpid).values())
+
+
+def test_dask_equals_local_pool_and_serial(cluster, reference, tmp_path) -> None:
+    dask = run_ensemble(CASE, "0-1", tmp_path / "dask", scheduler=cluster.scheduler_address)
+    pool = run_ensemble(CASE, "0-1", tmp_path / "pool", workers=2)
+    assert dask.engine["kind"] == "dask" and dask.engine["workers"] == 2
+    assert dask.n_completed == pool.n_completed == reference.n_completed == 4
+    for q in QUANTITIES:
+        ref = reference.column(q)
+        assert np.array_equal(dask.column(q), ref), q
+        assert np.array_equal(pool.column(q), ref), q
+    ran_on = {r["pid"] for r in dask.records}
+    assert ran_on <= _worker_pids(cluster)  # computed by the workers, not here
+    assert os.getpid() not in ran_on
+
+
+def test_dask_rerun_skips(cluster, reference, tmp_path) -> None:
+    out = tmp_path / "ens"
+    run_ensemble(CASE, "0", out, scheduler=cluster.scheduler_address)
+    again = run_ensemble(CASE, "0-1", out, scheduler=cluster.scheduler_address)
+    assert (again.n_skipped, again.n_completed) == (2, 4)
+    assert np.array_equal(again.column("sigma_N"), reference.column("sigma_N"))
+
+
+def test_dask_worker_killed_mid_run(cluster, reference, tmp_path) -> None:
+    """The worker running 1A seed 1 is killed (SIGKILL) while it runs; Dask reschedules the
+    realisation, and the ensemble completes with the same numbers and one retry reported."""
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    fault = _Fault("1A_p0_seed1", str(markers), action="block", block_s=30.0)
+    killed: list[int] = []
+
+    def kill_when_blocked() -> None:
+        marker = markers / "1A_p0_seed1.block.0"
+        deadline = time.monotonic() + 30.0
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if marker.exists():
+            pid = int(marker.read_text())
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    pids_before = _worker_pids(cluster)
+    killer = threading.Thread(target=kill_when_blocked, daemon=True)
+    killer.start()
+    s = run_ensemble(
+        CASE, "0-1", tmp_path / "ens", scheduler=cluster.scheduler_address, _faults=[fault]
+    )
+    killer.join(timeout=5.0)
+    assert killed and killed[0] in pids_before
+    assert (s.n_completed, s.n_failed, s.n_retried) == (4, 0, 1)
+    (retried,) = s.retried
+    assert retried["name"] == "1A_p0_seed1" and retried["attempts"] == 2
+    assert f"(pid {killed[0]}) died" in retried["errors"][0]
+    for q in QUANTITIES:
+        assert np.array_equal(s.column(q), reference.column(q)), q
+    data = json.loads((Path(s.out_dir) / "summary.json").read_text())
+    assert data["n_retried"] == 1 and data["engine"]["kind"] == "dask"
+    assert not [p for p in Path(s.out_dir).iterdir() if p.name.startswith(".")]
+
+
+def test_unreachable_scheduler(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr("partfrac.ensemble._DASK_CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(EnsembleCaseError, match="scheduler: expected the address of a running"):
+        run_ensemble(
+            EnsembleCase(sizes=("1A",)), "0", tmp_path, scheduler="tcp://127.0.0.1:9", retries=0
+        )
