@@ -31,6 +31,7 @@ on it while its force is released, which is more than ``G_f A``; the run counts 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
 from functools import cached_property
@@ -189,11 +190,31 @@ class StrutLaw:
         """History variable of virgin struts: ``κ = Δ_p``."""
         return self.d_p.copy()
 
-    def envelope(self, kappa: FloatArray) -> FloatArray:
-        """Force on the envelope at ``κ ≥ Δ_p``, N."""
+    def _envelope(self, kappa: FloatArray) -> FloatArray:
         with np.errstate(invalid="ignore"):
             soft = self.P_t + self.k_s * (kappa - self.d_p)
         return np.where(kappa >= self.d_f, 0.0, np.maximum(soft, 0.0))
+
+    def _memo(
+        self, name: str, kappa: FloatArray, make: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """``make(kappa)``, remembered for the last history seen: a driver asks for the same
+        envelope quantities of one κ many times per step. The check is by value (κ may be
+        changed in place), the result read-only."""
+        memo: dict[str, tuple[FloatArray, FloatArray]] = self.__dict__.setdefault("_memo_store", {})
+        hit = memo.get(name)
+        if hit is not None and hit[0].shape == kappa.shape and np.array_equal(hit[0], kappa):
+            return hit[1]
+        out = make(kappa)
+        out.setflags(write=False)
+        memo[name] = (np.array(kappa, dtype=np.float64, copy=True), out)
+        return out
+
+    def envelope(self, kappa: FloatArray) -> FloatArray:
+        """Force on the envelope at ``κ ≥ Δ_p``, N (read-only array)."""
+        if kappa.shape != self.S.shape:
+            return self._envelope(kappa)
+        return self._memo("envelope", kappa, self._envelope)
 
     def damaged(self, kappa: FloatArray) -> NDArray[np.bool_]:
         return kappa > self.d_p
@@ -202,7 +223,11 @@ class StrutLaw:
         """Elongation at which the unloading line reaches zero force (parallel rule), mm."""
         if self.secant:
             return np.zeros_like(kappa)
-        return np.where(self.damaged(kappa), kappa - self.envelope(kappa) / self.S, 0.0)
+        return self._memo(
+            "delta_pl",
+            kappa,
+            lambda k: np.where(self.damaged(k), k - self.envelope(k) / self.S, 0.0),
+        )
 
     def update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
         """History after reaching ``Δ``: ``κ ← max(κ, Δ)`` (capped at Δ_f)."""
@@ -294,7 +319,7 @@ class StrutLaw:
     def envelope_work(self, kappa: FloatArray) -> FloatArray:
         """Work done on a strut pulled along its envelope from 0 to ``κ ≥ Δ_p``, N·mm."""
         k = np.minimum(kappa, self.d_f)
-        P = self.envelope(k)
+        P = self._envelope(k)
         return 0.5 * self.P_t * self.d_p + 0.5 * (self.P_t + P) * (k - self.d_p)
 
     def stored_energy(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:

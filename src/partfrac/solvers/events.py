@@ -263,8 +263,10 @@ class EventDriver:
             on_kink = np.zeros(law.n_struts, dtype=bool)
             on_kink[kinks] = True
             side = np.where(active, soft_side, np.where(on_kink, -soft_side, side)).astype(np.int8)
-            branch = law.branch(np.where(flag, kv + side * eta, delta), kappa)
-            k = law.tangent(branch, kappa)
+            # the branch on the chosen side: one of the two already evaluated at the kink
+            left = flag & (side < 0)
+            branch = np.where(left, br_m, br_p).astype(np.int8)
+            k = np.where(left, k_m, k_p)
             v = np.zeros(self.problem.n_dof)
             v[self.free] = vf
             v[self.problem.prescribed] = (
