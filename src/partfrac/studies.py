@@ -33,6 +33,7 @@ from partfrac.analysis.wall import wall_effect
 from partfrac.api import run
 from partfrac.geometry.gradation import PAPER_DIAMETERS, paper_gradation
 from partfrac.geometry.particles import Particles
+from partfrac.io.run_files import jsonable
 from partfrac.plots import analysis_plots as aplots
 from partfrac.results.result import Result
 from partfrac.specimens.tension import Specimen, direct_tension
@@ -66,23 +67,7 @@ ELASTIC_STRAIN = 0.004 / 384.0
 
 
 # ---------------------------------------------------------------------------- files
-def _plain(value: Any) -> Any:
-    """``value`` as JSON-ready Python (numpy to lists/numbers, NaN/inf to None)."""
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return _plain(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, os.PathLike):
-        return os.fspath(value)
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    return str(value)
+_plain = jsonable  # JSON-ready Python: numpy to lists/numbers, NaN/inf to None
 
 
 def _write_json(path: Path, data: Any) -> Path:

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from partfrac.geometry.particles import Box, Particles
 from partfrac.io.run_files import atomic_path, jsonable
 from partfrac.results.history import STEP_COLUMNS, History, Snapshot
+from partfrac.results.result import CurveView
 
 if TYPE_CHECKING:
     from partfrac.results.result import Result
@@ -176,7 +177,7 @@ def write_history(
 
 
 @dataclass
-class SavedRun:
+class SavedRun(CurveView):
     """A run read back from ``history.h5``; it reads like a
     :class:`~partfrac.results.result.Result` (without the solver objects).
 
@@ -215,29 +216,6 @@ class SavedRun:
     seed: int
     damage: dict[int, FloatArray] = field(default_factory=dict)
     _summary: dict[str, Any] = field(default_factory=dict, repr=False)
-
-    @property
-    def u(self) -> FloatArray:
-        """Load-point displacement of each step, mm."""
-        return self.history.column("u")
-
-    @property
-    def P(self) -> FloatArray:
-        """Load of each step, N."""
-        return self.history.column("P")
-
-    @property
-    def peak_index(self) -> int:
-        return int(np.argmax(self.P)) if self.history.n_steps else 0
-
-    @property
-    def peak_load(self) -> float:
-        """Largest load P_u, N."""
-        return float(self.P[self.peak_index]) if self.history.n_steps else 0.0
-
-    @property
-    def u_at_peak(self) -> float:
-        return float(self.u[self.peak_index]) if self.history.n_steps else 0.0
 
     def summary(self) -> dict[str, Any]:
         """The run's summary as written (the content of ``summary.json``)."""

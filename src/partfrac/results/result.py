@@ -14,8 +14,38 @@ from partfrac.results.history import History
 FloatArray = NDArray[np.float64]
 
 
+class CurveView:
+    """The load–displacement curve of anything with a ``history`` (a run, or one read back)."""
+
+    history: History
+
+    @property
+    def u(self) -> FloatArray:
+        """Load-point displacement of each step, mm."""
+        return self.history.column("u")
+
+    @property
+    def P(self) -> FloatArray:
+        """Load of each step, N."""
+        return self.history.column("P")
+
+    @property
+    def peak_index(self) -> int:
+        return int(np.argmax(self.P)) if self.history.n_steps else 0
+
+    @property
+    def peak_load(self) -> float:
+        """Largest load P_u, N."""
+        return float(self.P[self.peak_index]) if self.history.n_steps else 0.0
+
+    @property
+    def u_at_peak(self) -> float:
+        """Load-point displacement at the peak load, mm."""
+        return float(self.u[self.peak_index]) if self.history.n_steps else 0.0
+
+
 @dataclass
-class Result:
+class Result(CurveView):
     """A finished (or stopped) run.
 
     Attributes
@@ -45,29 +75,6 @@ class Result:
     final_u: FloatArray
     final_kappa: FloatArray
     counters: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def u(self) -> FloatArray:
-        """Load-point displacement of each step, mm."""
-        return self.history.column("u")
-
-    @property
-    def P(self) -> FloatArray:
-        """Load of each step, N."""
-        return self.history.column("P")
-
-    @property
-    def peak_index(self) -> int:
-        return int(np.argmax(self.P)) if self.history.n_steps else 0
-
-    @property
-    def peak_load(self) -> float:
-        """Largest load P_u, N."""
-        return float(self.P[self.peak_index]) if self.history.n_steps else 0.0
-
-    @property
-    def u_at_peak(self) -> float:
-        return float(self.u[self.peak_index]) if self.history.n_steps else 0.0
 
     @property
     def sigma_N(self) -> float:
