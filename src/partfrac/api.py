@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from partfrac.results.result import Result
+from partfrac.results.run import StateHook, solve
 from partfrac.solvers.events import DriverState, SolverOptions
-from partfrac.solvers.run import StateHook, solve
 from partfrac.specimens.tension import Specimen, direct_tension
 
 

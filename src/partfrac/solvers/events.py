@@ -39,9 +39,9 @@ from numpy.typing import NDArray
 
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
-from partfrac.results.history import History, Snapshot, StrutState
 from partfrac.solvers import complementarity
 from partfrac.solvers.linear import resolve_method
+from partfrac.solvers.records import History, Snapshot, StrutState
 from partfrac.solvers.tangent import BaseSystem, ColumnOperator, DirectTangent, LowRankTangent
 
 FloatArray = NDArray[np.float64]
