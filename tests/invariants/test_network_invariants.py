@@ -156,7 +156,9 @@ def test_unsupported_rigid_network_has_exactly_three_zero_modes(jitter: float) -
 
 
 # ---------------------------------------------------------------- removal of weak particles
-@pytest.mark.parametrize("name", ["1A", "2A"])
+# 3A seed 0 once kept a zero-energy mode spread over many DOFs (pivot 2e-15 of the largest),
+# which a shifted factorization in the removal had hidden
+@pytest.mark.parametrize("name", ["1A", "2A", "3A"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_direct_tension_free_stiffness_is_nonsingular(name: str, seed: int) -> None:
     spec = partfrac.direct_tension(name, seed=seed)

@@ -56,8 +56,9 @@ def test_killed_run_resumes_bit_for_bit(tmp_path: Path) -> None:
     )
     try:
         deadline = time.monotonic() + 120
-        # 3A takes 701 steps: kill it after the checkpoint of step 250 or later, well
-        # before its end, when the kept snapshots have been thinned (stride > 1) once
+        # 3A takes several hundred steps (827 with seed 0): kill it after the checkpoint of
+        # step 250 or later, well before its end, when the kept snapshots have been thinned
+        # (stride > 1) once
         while checkpoint_step(ck) < 250:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no checkpoint in time"
@@ -70,7 +71,7 @@ def test_killed_run_resumes_bit_for_bit(tmp_path: Path) -> None:
             proc.wait()
     assert proc.returncode == -signal.SIGKILL
     step = checkpoint_step(ck)
-    assert 250 <= step < 700
+    assert step >= 250
     assert not (killed / "curve.csv").exists()  # the run did not get to its end
     assert (killed / "config.toml").is_file()
 
@@ -91,7 +92,7 @@ def test_killed_run_resumes_bit_for_bit(tmp_path: Path) -> None:
 
     a = np.loadtxt(killed / "curve.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(ref / "curve.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape and a.shape[0] == 701
+    assert a.shape == b.shape and a.shape[0] > step + 100  # killed well before the end
     assert np.array_equal(a, b)
     assert (killed / "curve.csv").read_bytes() == (ref / "curve.csv").read_bytes()
     sa = json.loads((killed / "summary.json").read_text())

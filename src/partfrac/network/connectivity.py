@@ -113,11 +113,12 @@ def mechanism_nodes(
         return out
     Kff = K[free][:, free].tocsc()
     scale = float(np.abs(Kff.diagonal()).max()) if Kff.nnz else 1.0
-    # a tiny shift keeps the factorization alive through exact zero pivots
-    Kff = (Kff + sp.identity(free.size, format="csc") * (scale * rtol * 1e-3)).tocsc()
-    lu = splu(
-        Kff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
-    )
+    opts = {"SymmetricMode": True}
+    try:  # unshifted: a shift would hide a zero-energy mode spread over many DOFs
+        lu = splu(Kff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=opts)
+    except RuntimeError:  # an exactly zero pivot: a tiny shift keeps the factorization alive
+        shifted = (Kff + sp.identity(free.size, format="csc") * (scale * rtol * 1e-3)).tocsc()
+        lu = splu(shifted, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=opts)
     piv = lu.U.diagonal()
     bad_pos = np.flatnonzero(np.abs(piv) < rtol * np.abs(piv).max())
     if bad_pos.size:

@@ -19,6 +19,7 @@ is the slow, obvious oracle (every subset) for the tests.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -289,14 +290,19 @@ def _violation(M: FloatArray, b: FloatArray, A: NDArray[np.bool_]) -> float:
 
 
 def _best_first(
-    M: FloatArray, b: FloatArray, prefer: NDArray[np.bool_], tol: float, budget: int = 4000
+    M: FloatArray,
+    b: FloatArray,
+    prefer: NDArray[np.bool_],
+    tol: float,
+    budget: int = 4000,
+    starts: Sequence[NDArray[np.bool_]] = (),
 ) -> list[PathSolution]:
     """Best-first search over active sets by single additions and removals, guided by the
-    violation, from ``prefer`` (and from the single most loaded strut)."""
+    violation, from the given ``starts``, ``prefer`` and the single most loaded strut."""
     import heapq
 
     n = b.shape[0]
-    starts = [prefer.copy()]
+    starts = [np.asarray(a, dtype=bool).copy() for a in starts] + [prefer.copy()]
     one = np.zeros(n, dtype=bool)
     one[int(np.argmax(np.abs(b)))] = True
     starts.append(one)
@@ -336,22 +342,30 @@ def solve_indirect(
     prefer: NDArray[np.bool_],
     *,
     tol: float = 1e-10,
-    enumerate_up_to: int = 12,
+    enumerate_up_to: int = 8,
+    starts: Sequence[NDArray[np.bool_]] = (),
 ) -> PathSolution | None:
     """An increment when no stable one exists under the control (a snapback or an unstable
     branch): ``z ≥ 0``, ``y = M z − s b ≥ 0``, ``zᵀy = 0`` with the control's sign ``s`` free.
 
     ``b = Σ r₀`` (the kink struts' base-tangent rates per unit control). The active set is
-    searched among every subset for small problems, else best-first from ``prefer`` (the
-    struts that were softening). Preference: a snapback (``s = −1``) with one negative
-    pivot, then an unstable forward branch (``s = +1``, one negative pivot); among equals,
+    searched among every subset for small problems, else best-first from ``starts`` (e.g. the
+    support of a diverging descent of the stable problem, which points at the snapback) and
+    ``prefer`` (the struts that were softening), one after the other. Preference: a stable
+    forward increment the stable search missed, then a snapback (``s = −1``) through a limit
+    point (one negative pivot), then an unstable forward branch (``s = +1``, one negative
+    pivot), then a snapback at a corner of the path (``s = −1``, stable block); among equals,
     the one that keeps most of ``prefer`` active. None if nothing consistent is found.
     """
     n = b.shape[0]
     cands: list[tuple[tuple[int, int, int], PathSolution]] = []
 
     def rank(sol: PathSolution) -> tuple[int, int, int]:
-        cls = 0 if (sol.sign < 0 and sol.n_negative == 1) else 1 if sol.n_negative == 1 else 2
+        # 0: a stable forward increment (missed by the stable search); 1: a snapback through
+        # a limit point (one negative pivot); 2: an unstable forward branch; 3: a snapback at
+        # a corner of the path (stable active block, the control turning back); 4: rejected
+        order = {(1, 0): 0, (-1, 1): 1, (1, 1): 2, (-1, 0): 3}
+        cls = order.get((sol.sign, min(sol.n_negative, 2)), 4)
         return (cls, -int(np.count_nonzero((sol.z > 0) & prefer)), int(np.count_nonzero(sol.z > 0)))
 
     if n <= enumerate_up_to:
@@ -361,9 +375,14 @@ def solve_indirect(
             if sol is not None:
                 cands.append((rank(sol), sol))
     else:
-        for sol in _best_first(M, b, prefer, tol):
-            cands.append((rank(sol), sol))
-    good = [c for c in cands if c[0][0] < 2]
+        one = np.zeros(n, dtype=bool)
+        one[int(np.argmax(np.abs(b)))] = True
+        for start in [*starts, prefer, one]:  # each start searched on its own budget
+            for sol in _best_first(M, b, np.asarray(start, dtype=bool), tol, budget=2000):
+                cands.append((rank(sol), sol))
+            if any(c[0][0] < 4 for c in cands):
+                break
+    good = [c for c in cands if c[0][0] < 4]
     if not good:
         return None
     return min(good, key=lambda c: c[0])[1]

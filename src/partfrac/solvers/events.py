@@ -283,10 +283,12 @@ class EventDriver:
             return None
         # No stable increment under the control: a snapback or an unstable branch. Follow the
         # path under indirect control of the kink struts' opening (see solve_indirect).
-        path = complementarity.solve_indirect(M, sig * r0[kinks], prev_active[kinks])
+        path = complementarity.solve_indirect(
+            M, sig * r0[kinks], prev_active[kinks], starts=[sol.active]
+        )
         if path is None:
             return None
-        return build(path.sign, path.z, stable=path.sign < 0)
+        return build(path.sign, path.z, stable=path.sign < 0 or path.n_negative == 0)
         return None
 
     # ------------------------------------------------------------------ run
