@@ -21,41 +21,12 @@ def test_ensemble_command(tmp_path: Path) -> None:
     case = tmp_path / "case.toml"
     case.write_text(CASE)
     out = tmp_path / "ens"
-    assert (
-        main(
-            [
-                "ensemble",
-                str(case),
-                "--seeds",
-                "0-2",
-                "--workers",
-                "1",
-                "--out",
-                str(out),
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    argv = ["ensemble", str(case), "--seeds", "0-2", "--workers", "1", "--out", str(out), "--quiet"]
+    assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_completed"] == 3 and summary["n_failed"] == 0
     # a rerun skips the complete realisations and changes nothing
-    assert (
-        main(
-            [
-                "ensemble",
-                str(case),
-                "--seeds",
-                "0-2",
-                "--workers",
-                "1",
-                "--out",
-                str(out),
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    assert main(argv) == 0
     again = json.loads((out / "summary.json").read_text())
     assert again["n_skipped"] == 3
 
