@@ -241,7 +241,11 @@ class PathSolution:
 
 
 def _indirect_candidate(
-    M: FloatArray, b: FloatArray, A: NDArray[np.bool_], tol: float
+    M: FloatArray,
+    b: FloatArray,
+    A: NDArray[np.bool_],
+    tol: float,
+    dissipative: NDArray[np.bool_] | None = None,
 ) -> PathSolution | None:
     idx = np.flatnonzero(A)
     if idx.size == 0:
@@ -264,6 +268,8 @@ def _indirect_candidate(
     yscale = max(float(np.abs(y).max()), float(np.abs(b).max()), 1e-300)
     if np.any(y[~A] < -tol * yscale):
         return None
+    if sign < 0 and dissipative is not None and not np.any(z[dissipative] > 0):
+        return None  # a backward step that dissipates nothing would only undo the path
     n_neg = int(np.count_nonzero(np.linalg.eigvalsh(0.5 * (MAA + MAA.T)) < 0))
     return PathSolution(np.maximum(z, 0.0), sign, n_neg)
 
@@ -296,6 +302,7 @@ def _best_first(
     tol: float,
     budget: int = 4000,
     starts: Sequence[NDArray[np.bool_]] = (),
+    dissipative: NDArray[np.bool_] | None = None,
 ) -> list[PathSolution]:
     """Best-first search over active sets by single additions and removals, guided by the
     violation, from the given ``starts``, ``prefer`` and the single most loaded strut."""
@@ -319,7 +326,7 @@ def _best_first(
         v, _, key = heapq.heappop(heap)
         A = np.frombuffer(key, dtype=bool).copy()
         if v <= 0.0:
-            sol = _indirect_candidate(M, b, A, tol)
+            sol = _indirect_candidate(M, b, A, tol, dissipative)
             if sol is not None:
                 found.append(sol)
                 if sol.n_negative <= 1:
@@ -344,6 +351,7 @@ def solve_indirect(
     tol: float = 1e-10,
     enumerate_up_to: int = 8,
     starts: Sequence[NDArray[np.bool_]] = (),
+    dissipative: NDArray[np.bool_] | None = None,
 ) -> PathSolution | None:
     """An increment when no stable one exists under the control (a snapback or an unstable
     branch): ``z ≥ 0``, ``y = M z − s b ≥ 0``, ``zᵀy = 0`` with the control's sign ``s`` free.
@@ -371,14 +379,16 @@ def solve_indirect(
     if n <= enumerate_up_to:
         for mask in itertools.product([False, True], repeat=n):
             A = np.array(mask, dtype=bool)
-            sol = _indirect_candidate(M, b, A, tol)
+            sol = _indirect_candidate(M, b, A, tol, dissipative)
             if sol is not None:
                 cands.append((rank(sol), sol))
     else:
         one = np.zeros(n, dtype=bool)
         one[int(np.argmax(np.abs(b)))] = True
         for start in [*starts, prefer, one]:  # each start searched on its own budget
-            for sol in _best_first(M, b, np.asarray(start, dtype=bool), tol, budget=2000):
+            for sol in _best_first(
+                M, b, np.asarray(start, dtype=bool), tol, budget=2000, dissipative=dissipative
+            ):
                 cands.append((rank(sol), sol))
             if any(c[0][0] < 4 for c in cands):
                 break

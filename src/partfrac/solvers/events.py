@@ -283,8 +283,13 @@ class EventDriver:
             return None
         # No stable increment under the control: a snapback or an unstable branch. Follow the
         # path under indirect control of the kink struts' opening (see solve_indirect).
+        soft_branch = np.where(soft_side > 0, br_p, br_m)[kinks]
         path = complementarity.solve_indirect(
-            M, sig * r0[kinks], prev_active[kinks], starts=[sol.active]
+            M,
+            sig * r0[kinks],
+            prev_active[kinks],
+            starts=[sol.active],
+            dissipative=soft_branch == Branch.SOFTENING,
         )
         if path is None:
             return None
@@ -547,10 +552,15 @@ class EventDriver:
                 st.W_dc += 0.5 * (P0 + load) * dlam
             if releasing.any():
                 st.extra += np.where(releasing, 0.5 * (F_ext + F_new) * (delta_new - delta), 0.0)
-            st.zero_pieces = st.zero_pieces + 1 if tau == 0.0 else 0
-            if st.zero_pieces > 1000:
+            # a piece that moves neither the control nor the load beyond round-off makes no
+            # progress (e.g. two kinks chattering at one point): a long run of them is a stall
+            no_progress = abs(dlam) <= 1e-13 * max(abs(st.lam), 1e-300) and abs(load - P0) <= (
+                1e-9 * max(abs(st.P_peak), self.P_scale)
+            )
+            st.zero_pieces = st.zero_pieces + 1 if (tau == 0.0 or no_progress) else 0
+            if st.zero_pieces > 200:
                 st.status = "stalled"
-                st.message = f"no progress at u = {st.lam:.6g} mm after 1000 empty steps"
+                st.message = f"no progress at u = {st.lam:.6g} mm after 200 empty steps"
                 break
             st.u, st.lam, st.kappa, st.F_ext, st.load = u_new, lam_new, kappa_new, F_new, load
             delta, P_strut = delta_new, P_new
