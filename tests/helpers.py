@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from partfrac.geometry.particles import Box, Particles
 from partfrac.loading.problem import Problem
@@ -86,3 +87,13 @@ def triangular_lattice(
     pts = pts - pts.min(axis=0) + 2.0 * radius
     box = Box(pts.max(axis=0) + 2.0 * radius)
     return Particles(pts, np.full(pts.shape[0], radius), box)
+
+
+def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
+    """The single ``partfrac: error: ...`` line a command printed to stderr (no traceback)."""
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("partfrac: error: ")
+    assert "Traceback" not in err
+    return lines[0]

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import one_error_line
 
 from partfrac.cli import main
 from partfrac.io.run_files import RUN_FILES
@@ -39,15 +40,6 @@ def check_run_dir(out: Path) -> dict:
         assert key in summary, key
     assert abs(summary["energy_balance_error"]) <= 1e-6
     return summary
-
-
-def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("partfrac: error: ")
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def test_tension_paper_specimen(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 import pytest
+from helpers import one_error_line
 
 from partfrac.cli import main
 
@@ -16,15 +17,6 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 def png_ok(path: Path) -> bool:
     return path.is_file() and path.read_bytes()[:8] == PNG_MAGIC
-
-
-def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("partfrac: error: ")
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def test_elastic_on_1A(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

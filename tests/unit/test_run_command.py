@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import one_error_line
 
 import partfrac
 from partfrac.cli import main
@@ -19,15 +20,6 @@ from partfrac.io.history_h5 import read_history
 from partfrac.io.progress import Progress
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-
-
-def one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("partfrac: error: ")
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def test_the_tension_example(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
