@@ -18,6 +18,11 @@ one softening strain; partfrac: quasi-static, exact, axial struts whose softenin
 regularised by G_f); only the particle count, the packing and the stopping rule are matched.
 Yade's time steps are printed beside our load steps.
 
+``--drivers events steps`` runs each size with both drivers (the exact event driver first: the
+column ``wall_over_first`` is each run's wall time over the event driver's in the same
+invocation; compare it with the statuses and ``last / peak``: a run that stopped earlier
+is not faster).
+
 Run (small by default: 3D 1A only)::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py
@@ -121,6 +126,7 @@ def run_one(
     csv: str | None,
     stop: float,
     box: list[float] | None = None,
+    driver: str = "events",
 ) -> dict:
     """Pack/build one 3D specimen and run it; returns the row (in this process)."""
     import numpy as np
@@ -144,6 +150,7 @@ def run_one(
     prob = spec.problem
     row: dict = {
         "specimen": name or Path(csv or "").name,
+        "driver": driver,
         "particles": spec.particles.n_particles,
         "active": prob.network.n_nodes,
         "struts": prob.network.n_struts,
@@ -160,7 +167,7 @@ def run_one(
             raise _WallLimit
 
     try:
-        res = partfrac.run(spec, stop_fraction=stop, on_step=on_step)
+        res = partfrac.run(spec, stop_fraction=stop, on_step=on_step, driver=driver)
         row.update(
             steps=res.history.n_steps,
             status=res.status,
@@ -195,6 +202,7 @@ def _subprocess_row(args: list[str]) -> dict:
 def _table(rows: list[dict]) -> None:
     cols = [
         ("specimen", "{}"),
+        ("driver", "{}"),
         ("particles", "{}"),
         ("active", "{}"),
         ("struts", "{}"),
@@ -207,6 +215,7 @@ def _table(rows: list[dict]) -> None:
         ("wall_s", "{:.1f}"),
         ("cpu_s", "{:.1f}"),
         ("peak_rss_mb", "{:.0f}"),
+        ("wall_over_first", "{:.2f}"),
     ]
     print("| " + " | ".join(c for c, _ in cols) + " |")
     print("|" + "---|" * len(cols))
@@ -281,6 +290,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-wall", type=float, default=None, help="stop a run after S s")
     ap.add_argument("--yade", type=int, default=None, metavar="N", help="count-matched run")
     ap.add_argument("--work", default=None, help="folder for the Yade files (default: temp)")
+    ap.add_argument(
+        "--drivers",
+        nargs="+",
+        default=["events"],
+        choices=["events", "steps"],
+        help="drivers to run on each size (the first is the baseline of the ratio column)",
+    )
+    ap.add_argument("--driver", default="events", help=argparse.SUPPRESS)
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--name", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--csv", default=None, help=argparse.SUPPRESS)
@@ -288,13 +305,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--box", type=float, nargs=3, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
-        print(json.dumps(run_one(a.name, a.seed, a.max_wall, a.csv, a.stop, a.box)))
+        print(json.dumps(run_one(a.name, a.seed, a.max_wall, a.csv, a.stop, a.box, a.driver)))
         return
     print(f"# machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
     rows = []
     for name in a.sizes:
         extra = [] if a.max_wall is None else ["--max-wall", str(a.max_wall)]
-        rows.append(_subprocess_row(["--name", name, "--seed", str(a.seed), *extra]))
+        base = None
+        for drv in a.drivers:
+            row = _subprocess_row(["--name", name, "--seed", str(a.seed), "--driver", drv, *extra])
+            base = row if base is None else base
+            row["wall_over_first"] = row["wall_s"] / base["wall_s"]
+            rows.append(row)
     if rows:
         _table(rows)
     if a.yade is not None:

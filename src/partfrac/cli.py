@@ -85,6 +85,8 @@ FLAG_OF: dict[str, str] = {
     "region_width": "--region-width",
     "truss_spacing": "--truss-spacing",
     "control": "--control",
+    "driver": "--driver",
+    "steps_per_crack": "--steps-per-crack",
     "gauge": "--gauge",
     "span_to_depth": "--span-to-depth",
     "notch_ratio": "--notch-ratio",
@@ -266,6 +268,21 @@ def _add_solver(p: argparse.ArgumentParser, *, displacement_only: bool = False) 
         type=float,
         default=1e-10,
         help="relative equilibrium residual accepted at the end of a step (default 1e-10)",
+    )
+    run.add_argument(
+        "--driver",
+        choices=["events", "steps"],
+        default="events",
+        help="events (exact: one step per strut event; default) or steps (finite steps of "
+        "prescribed dissipation with Newton's method at each, many strut changes per step; "
+        "energy balance = discretisation error)",
+    )
+    run.add_argument(
+        "--steps-per-crack",
+        type=float,
+        default=50.0,
+        help="steps driver: steps to dissipate the fracture energy of one cross-section "
+        "(default 50; more steps, smaller error)",
     )
 
 
@@ -779,6 +796,8 @@ def _control_flags(args: argparse.Namespace) -> dict[str, Any]:
         "max_displacement": args.max_displacement,
         "max_step": args.max_step,
         "tol": args.tol,
+        "driver": args.driver,
+        "steps_per_crack": args.steps_per_crack,
     }
 
 

@@ -438,6 +438,17 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
                 "(load-point only: stops at a snapback), cmod (the beam's crack-mouth "
                 "opening, increasing) or opening (tension: the gauge's elongation, increasing)",
             ),
+            "driver": _key(
+                _choice(("events", "steps")),
+                "events",
+                "events (exact, one step per strut event) or steps (finite steps of "
+                "prescribed dissipation, Newton's method at each: for large 3D networks)",
+            ),
+            "steps_per_crack": _key(
+                _number("a step count >= 1", lambda x: x >= 1),
+                50.0,
+                "steps driver: steps to dissipate the fracture energy of one cross-section",
+            ),
         },
         "output": {
             "dir": _key(

@@ -159,6 +159,8 @@ CONTROL_KEYS: tuple[str, ...] = (
     "tol",
     "allow_snapback",
     "max_steps",
+    "driver",
+    "steps_per_crack",
 )
 _PROPS_DOC = {
     "G_f": "N/mm",
@@ -301,6 +303,9 @@ def _check_control(given: Any, source: str | None) -> dict[str, Any]:
         if k == "allow_snapback":
             if not isinstance(v, bool):
                 raise EnsembleCaseError(f"ensemble.control.{k}", "true or false", v, source)
+        elif k == "driver":
+            if v not in ("events", "steps"):
+                raise EnsembleCaseError(f"ensemble.control.{k}", "'events' or 'steps'", v, source)
         elif k == "max_steps":
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
                 raise EnsembleCaseError(f"ensemble.control.{k}", "a positive integer", v, source)

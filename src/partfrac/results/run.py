@@ -9,6 +9,7 @@ from typing import Any
 from partfrac.loading.problem import Problem
 from partfrac.results.result import Result
 from partfrac.solvers.events import DriverState, EventDriver, RunOutcome, SolverOptions
+from partfrac.solvers.steps import StepDriver
 
 #: Hook called with the driver's state (after a step, or at a checkpoint).
 StateHook = Callable[[DriverState], None]
@@ -69,7 +70,8 @@ def solve(
     if resume is not None and resume.status != "running":
         out = _finished(resume)
     else:
-        out = EventDriver(problem, options).run(
+        driver = StepDriver if options.driver == "steps" else EventDriver
+        out = driver(problem, options).run(
             resume=resume,
             on_step=on_step,
             checkpoint=checkpoint,

@@ -86,6 +86,16 @@ class SolverOptions:
         ``snapback`` where the path turns back, as a displacement-controlled machine would
         jump), or the name of one of the problem's gauges (e.g. ``cmod``): indirect control
         of that gauge's opening, which must increase along the whole path.
+    driver
+        ``events`` (the default: exact, one step per strut event, this module) or ``steps``
+        (finite steps of prescribed dissipation with Newton's method at each, many strut
+        changes per step: for large 3D networks, see :mod:`partfrac.solvers.steps`).
+    step_energy
+        ``steps`` driver: energy dissipated per step, N·mm (None: the fracture energy of the
+        struts crossing the middle cross-section over ``steps_per_crack``).
+    steps_per_crack
+        ``steps`` driver: steps to dissipate the fracture energy of one cross-section (the
+        default step size; more steps, smaller discretisation error).
     allow_jumps
         Where no quasi-static increment exists at all (the equilibrium path ends: the
         structure would snap dynamically), jump at fixed control to a stable equilibrium of
@@ -105,8 +115,22 @@ class SolverOptions:
     factorization: str = "auto"
     control: str = "path"
     allow_jumps: bool = True
+    driver: str = "events"
+    step_energy: float | None = None
+    steps_per_crack: float = 50.0
 
     def __post_init__(self) -> None:
+        if self.driver not in ("events", "steps"):
+            raise ValueError(f"driver: expected 'events' or 'steps', got {self.driver!r}")
+        if self.step_energy is not None and not (self.step_energy > 0):
+            raise ValueError(
+                "step_energy: expected a positive energy per step in N·mm or None, "
+                f"got {self.step_energy!r}"
+            )
+        if not (self.steps_per_crack >= 1):
+            raise ValueError(
+                f"steps_per_crack: expected a step count >= 1, got {self.steps_per_crack!r}"
+            )
         if not (isinstance(self.control, str) and self.control):
             raise ValueError(
                 "control: expected 'path', 'displacement' or a gauge name such as 'cmod', "
@@ -197,6 +221,12 @@ class EventDriver:
         else:
             names = ", ".join(["path", "displacement", *problem.gauges])
             raise ValueError(f"control: expected one of {names}, got {control!r}")
+        self._make_tangent()
+        self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
+        self.P_scale = law.strength_scale
+
+    def _make_tangent(self) -> None:
+        law = self.law
         if self.options.linear == "direct":
             self.tangent: DirectTangent | LowRankTangent = DirectTangent(
                 self.Bf, law.S, method=self.options.factorization
@@ -205,8 +235,6 @@ class EventDriver:
             self.tangent = LowRankTangent(
                 self.Bf, law.S, max_rank=self.options.max_rank, method=self.options.factorization
             )
-        self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
-        self.P_scale = law.strength_scale
 
     # ------------------------------------------------------------------ pieces
     def _full(self, q: FloatArray, lam: float) -> FloatArray:
@@ -654,6 +682,7 @@ class EventDriver:
         on_step: Callable[[DriverState], None] | None,
         checkpoint: Callable[[DriverState], None] | None,
         checkpoint_every: int,
+        max_new_steps: int | None = None,
     ) -> None:
         prob, law, opt = self.problem, self.law, self.options
         m = law.n_struts
@@ -661,7 +690,10 @@ class EventDriver:
         delta = self.B @ st.u
         P_strut = law.force(delta, st.kappa)
         st.status, st.message = "running", ""
+        first_step = hist.n_steps
         while True:
+            if max_new_steps is not None and hist.n_steps - first_step >= max_new_steps:
+                break  # a burst of events for the finite-step driver: still running
             if hist.n_steps > opt.max_steps:
                 st.status, st.message = "max_steps", f"stopped after {opt.max_steps} steps"
                 break
@@ -886,6 +918,15 @@ class DriverState:
     s_ref: FloatArray | None = None  # low-rank path: the factored reference stiffnesses
     tangent_members: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     tangent_batches: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    # the finite-step driver (partfrac.solvers.steps)
+    u_first: float = 0.0  # load-point displacement at the first strength, mm
+    step_scale: float = 1.0  # current step size over the nominal one
+    n_halvings: int = 0
+    dissipation_control: bool = False  # steps of prescribed dissipation from here on
+    n_bursts: int = 0  # bursts of exact events the finite-step driver took
+    last_dq: FloatArray = field(default_factory=lambda: np.zeros(0))  # its last increment
+    last_dlam: float = 0.0
+    last_dD: float = 0.0
 
 
 class _SnapshotKeeper:

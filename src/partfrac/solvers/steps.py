@@ -1,0 +1,558 @@
+"""Finite-step quasi-static driver: many strut changes per step (for large 3D networks).
+
+The event driver (:mod:`partfrac.solvers.events`) is exact along the whole path but takes
+one step per strut event, 10⁴–10⁵ of them for a 3D specimen, each with dense algebra over
+every strut at a kink. This driver takes *finite* steps instead, as an implicit finite
+element code does:
+
+* **Equilibrium at every step end.** A step ends at an equilibrium of the strut law with
+  history updated by backward Euler (``κ ← max(κ_n, Δ)``), found by Newton's method on the
+  piecewise-linear equations with the consistent tangent (softening struts negative). Once
+  every strut is on the right branch Newton is exact, so the residual at a step end meets the
+  same tolerance as the event driver's, and each strut's force is the law's at its
+  elongation and history.
+* **What it does not see.** A strut that loads and unloads within one step, or a path that
+  bends within it: the step ends are right, the path between them is a chord. External work
+  is integrated by the trapezoidal rule over the chords, so the energy balance
+  ``W − E − D`` is no longer round-off: it measures the discretisation error of the step
+  size (it falls as the steps shrink; ``tests/test_steps.py``). Use the event driver where
+  the exact path matters; this one where the network is large.
+* **Control.** Up to the first strut's strength the response is linear: one step goes
+  there. From then on each step prescribes the energy it dissipates, ``ΔD`` (a
+  dissipation-based arc length, after Gutiérrez 2004 and Verhoosel et al. 2009): the
+  dissipated energy ``D(κ)`` is a function of the history and grows monotonically along any
+  path, so the control goes on increasing through a snapback, where the load-point
+  displacement turns back (such steps are recorded with ``snapping = 1``). A step that would
+  move the load point by more than ``max_step`` is taken under load-point displacement
+  control with that increment instead (early in the loading, where little dissipates).
+* **Step size.** ``ΔD`` defaults to the fracture energy of the struts crossing the specimen's
+  middle cross-section (``x = x_mid``, the plane a tension or bending crack runs near) divided
+  by ``steps_per_crack``; ``max_step`` defaults to a tenth of the load-point displacement at
+  the first strength. A step whose Newton iteration does not converge (the active set cycles,
+  detected as a merit ``‖r‖² + φ²`` that stops halving) is retried at half the size.
+* **Where no finite step converges** (a kink with no consistent side, a snap): after
+  :data:`MAX_HALVINGS` halvings the driver takes :data:`BURST_EVENTS` exact steps of the event
+  driver from the same state (its complementarity machinery, snapbacks and jumps included),
+  then goes on with finite steps. ``DriverState.n_bursts`` counts them.
+* **Linear algebra.** The tangent ``K_t = Bfᵀ diag(k_t) Bf`` is assembled on the fixed
+  pattern and factored by CHOLMOD (SuperLU without it) where it is positive definite, which it
+  is on every branch stable under displacement control; where it is not (snapback branches,
+  diffuse softening in 3D) by CHOLMOD's simplicial LDLᵀ (SuperLU without CHOLMOD), refined
+  twice. A positive definite factor is reused, as the preconditioner of CG, while at most
+  :data:`REUSE_RANK` struts differ from the ones it was built with.
+
+Measured (BENCHMARKS.md): the event driver stays faster on every specimen tried so far; this
+driver is the robust alternative where the event driver's complementarity problems stall.
+
+Struts whose own law snaps back (``ε_f ≤ ε_p``) have no finite-step treatment here: the
+driver refuses laws with such struts (the event driver releases them exactly).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from partfrac.loading.problem import Problem
+from partfrac.material.law import Branch
+from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.events import DriverState, EventDriver, SolverOptions
+from partfrac.solvers.linear import (
+    Factor,
+    Factorizer,
+    SingularStiffnessError,
+    cholmod_available,
+    factorize,
+)
+from partfrac.solvers.tangent import GHOST, Counters, LowRankTangent
+
+FloatArray = NDArray[np.float64]
+
+#: Newton iterations of one step before it is retried smaller.
+MAX_NEWTON = 12
+#: Newton gives up when its merit has not halved over this many iterations.
+STAGNATION = 4
+#: Halvings of a step before the driver takes a burst of exact events instead.
+MAX_HALVINGS = 2
+#: Exact events of one burst.
+BURST_EVENTS = 10
+#: Reuse a factor (as a preconditioner) while at most this many struts differ from it.
+REUSE_RANK = 16
+#: Krylov iterations with a reused factor before the tangent is refactored.
+MAX_KRYLOV = 25
+
+
+@dataclass
+class _Solved:
+    x: FloatArray  # solution(s), n_free or n_free × 2
+    positive: bool  # the tangent solved with was positive definite (a Cholesky factor of it)
+
+
+def _indefinite(K: sp.csc_matrix) -> Factor:
+    """A factorization of the symmetric indefinite ``K`` and its number of negative pivots:
+    CHOLMOD's simplicial LDLᵀ (fill-reducing order, no pivoting) where installed, else
+    SuperLU in symmetric mode (:func:`partfrac.solvers.linear.factorize`)."""
+    if cholmod_available():
+        from sksparse.cholmod import CholmodError, cholesky
+
+        try:
+            f = cholesky(sp.csc_matrix(K), mode="simplicial")
+            d = f.D()
+            if np.all(np.isfinite(d)) and np.all(d != 0):
+                ad = np.abs(d)
+                return Factor(f, "cholmod-ldl", int(np.count_nonzero(d < 0)), ad.min(), ad.max())
+        except CholmodError:
+            pass
+    return factorize(K, "superlu")
+
+
+class _TangentSolver:
+    """Solves with ``Bfᵀ diag(k) Bf`` for the strut stiffnesses ``k`` (N/mm) of each Newton
+    iteration: a fresh factor, or the last factor as the preconditioner of a Krylov method
+    while only a few struts differ from the ones it was built with."""
+
+    def __init__(self, Bf: sp.csr_matrix, S: FloatArray, method: str, max_rank: int) -> None:
+        self.Bf = Bf
+        self.BfT = Bf.T.tocsr()
+        self.assembler = Assembler(Bf)
+        self.factorizer = Factorizer(method)
+        self.ghost = GHOST * np.asarray(self.BfT.multiply(self.BfT) @ S).ravel()
+        self.counters = Counters()
+        self.S = S
+        self.max_rank = int(max_rank)
+        self.k_fac: FloatArray | None = None
+        self.F: Factor | None = None
+        self.fac_positive = False
+
+    def _factor(self, k: FloatArray) -> None:
+        """Factor ``K(k)``: Cholesky where it is positive definite, else an indefinite
+        factorization (CHOLMOD's simplicial LDLᵀ, or SuperLU without CHOLMOD)."""
+        K = self.assembler.assemble(k, self.ghost)
+        self.counters.n_factorizations += 1
+        F: Factor | None
+        try:
+            F = self.factorizer.factor(K)
+            positive = F.n_negative == 0
+        except SingularStiffnessError:
+            F, positive = None, False
+        if not positive:
+            F = _indefinite(K)
+        self.F, self.k_fac, self.fac_positive = F, k.copy(), positive
+
+    def _operator(self, k: FloatArray) -> spla.LinearOperator:
+        Bf, BfT = self.Bf, self.BfT
+        n = Bf.shape[1]
+        g = self.ghost
+
+        def mv(x: FloatArray) -> FloatArray:
+            return np.asarray(BfT @ (k * (Bf @ x))).ravel() + g * x
+
+        return spla.LinearOperator((n, n), matvec=mv, dtype=np.float64)
+
+    def _cg(self, k: FloatArray, rhs: FloatArray) -> FloatArray | None:
+        """CG on ``K(k)`` preconditioned with the (positive definite) factor in hand."""
+        assert self.F is not None
+        F = self.F
+        n = rhs.shape[0]
+        M = spla.LinearOperator((n, n), matvec=F.solve, dtype=np.float64)
+        A = self._operator(k)
+        out = []
+        for j in range(rhs.shape[1]):
+            b = rhs[:, j]
+            nb = float(np.linalg.norm(b))
+            if nb == 0.0:
+                out.append(np.zeros(n))
+                continue
+            count = [0]
+
+            def cb(_: object, count: list[int] = count) -> None:
+                count[0] += 1
+
+            x, info = spla.cg(A, b, rtol=1e-13, atol=0.0, maxiter=MAX_KRYLOV, M=M, callback=cb)
+            self.counters.n_solves += count[0]
+            if info != 0 and float(np.linalg.norm(A @ x - b)) > 1e-10 * nb:
+                return None
+            out.append(np.asarray(x))
+        return np.column_stack(out)
+
+    def solve(self, k: FloatArray, rhs: FloatArray) -> _Solved:
+        """Solve ``K(k) x = rhs`` (``rhs`` n_free × c) to about 1e-13 relative residual."""
+        same = self.k_fac is not None and np.array_equal(k, self.k_fac)
+        if not same and self.fac_positive and self.k_fac is not None:
+            diff = k != self.k_fac
+            if np.count_nonzero(diff) <= REUSE_RANK and bool(np.all(k[diff] >= 0)):
+                x = self._cg(k, rhs)
+                if x is not None:
+                    return _Solved(x, False)  # positivity of K(k) itself not established
+        if not same:
+            self._factor(k)
+        assert self.F is not None
+        self.counters.n_solves += rhs.shape[1]
+        x = self._refine(k, rhs, self.F.solve(rhs))
+        if not self.fac_positive:
+            x = self._refine(k, rhs, x)
+        return _Solved(x, self.fac_positive)
+
+    def positive(self, k: FloatArray) -> bool:
+        """Whether ``K(k)`` is positive definite (refactors unless ``k`` is the factored one)."""
+        if self.k_fac is None or not np.array_equal(k, self.k_fac):
+            self._factor(k)
+        return self.fac_positive
+
+    def _refine(self, k: FloatArray, rhs: FloatArray, x: FloatArray) -> FloatArray:
+        """One step of iterative refinement against the true matrix (without the ghost)."""
+        assert self.F is not None
+        r = rhs - np.asarray(self.BfT @ (k[:, None] * (self.Bf @ x)))
+        self.counters.n_solves += rhs.shape[1]
+        return x + self.F.solve(r)
+
+
+class StepDriver(EventDriver):
+    """Finite steps of prescribed dissipation (see the module doc).
+    ``StepDriver(problem, options).run()``; the same outcome, history and checkpoints as
+    :class:`~partfrac.solvers.events.EventDriver`."""
+
+    def __init__(self, problem: Problem, options: SolverOptions | None = None) -> None:
+        options = SolverOptions(driver="steps") if options is None else options
+        if options.control not in ("path", "displacement"):
+            raise ValueError(
+                "control: the 'steps' driver supports 'path' (dissipation control) and "
+                f"'displacement', got {options.control!r} (use driver='events' for gauges)"
+            )
+        law = problem.law
+        if law.n_snapback:
+            raise ValueError(
+                f"driver: 'steps' cannot release the {law.n_snapback} struts whose own law "
+                "snaps back (ε_f ≤ ε_p); use driver='events'"
+            )
+        super().__init__(problem, options)
+
+    def _make_tangent(self) -> None:
+        opt = self.options
+        self.solver = _TangentSolver(self.Bf, self.law.S, opt.factorization, opt.max_rank)
+        # the event driver's records read the counters through ``self.tangent``
+        self.tangent = self.solver  # type: ignore[assignment]
+        self._events_tangent: LowRankTangent | None = None
+
+    # ------------------------------------------------------------------ the law at a trial
+    def _trial(
+        self, delta: FloatArray, kappa_n: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        """``(κ, P, k, loading)`` at elongations ``delta`` from the history ``kappa_n``:
+        backward Euler, the consistent tangent, and the struts loading beyond their history
+        (the only ones that dissipate)."""
+        law = self.law
+        kappa = self._update_kappa(delta, kappa_n)
+        P = law.force(delta, kappa)
+        br = law.branch(delta, kappa, side=1)
+        k = law.tangent(br, kappa)
+        loading = (delta > kappa_n) & (delta > law.d_p) & (kappa_n < law.d_f)
+        return kappa, P, k, loading
+
+    def _dissipation_rate(self, kappa: FloatArray) -> FloatArray:
+        """``dD/dκ`` of each strut (N) on its envelope at ``κ`` (0 where virgin or broken)."""
+        law = self.law
+        P = law.envelope(np.maximum(kappa, law.d_p))
+        if law.secant:
+            rate = 0.5 * (P - law.k_s * np.minimum(kappa, law.d_f))
+        else:
+            rate = P * (1.0 - law.k_s / law.S)
+        return np.where((kappa >= law.d_p) & (kappa < law.d_f), rate, 0.0)
+
+    # ------------------------------------------------------------------ one step
+    def _newton(
+        self,
+        q0: FloatArray,
+        lam0: float,
+        kappa_n: FloatArray,
+        D_n: float,
+        mode: str,
+        target: float,
+        start_loading: NDArray[np.bool_],
+        start: tuple[FloatArray, float] | None = None,
+    ) -> tuple[FloatArray, float, FloatArray, FloatArray, float, NDArray[np.bool_]] | None:
+        """Newton's method for one step from ``(q0, λ0)``: the equilibrium with ``λ = target``
+        (mode ``u``) or ``D = D_n + target`` (mode ``D``). The first tangent takes the struts
+        of ``start_loading`` (on their envelope) as loading, unless a ``start`` point
+        ``(q, λ)`` is given (a predictor) to iterate from. A backtracking line search on
+        ``‖r‖² + φ²`` (relative residual and constraint) keeps the active set from cycling.
+        Returns ``(q, λ, κ, P, residual, loading)`` or None where it does not converge."""
+        law, opt = self.law, self.options
+        Bf, BfT, bc = self.Bf, self.BfT, self.bc
+        scale = max(abs(target), 1e-300)
+
+        def evaluate(q: FloatArray, lam: float) -> tuple[Any, ...]:
+            delta = Bf @ q + bc * lam
+            kappa, P, k, loading = self._trial(delta, kappa_n)
+            r = BfT @ P
+            load = float(self.problem.load(self.B.T @ P))
+            res = float(np.linalg.norm(r)) / max(abs(load), self.P_scale)
+            if mode == "D":
+                phi = (float(law.dissipated_energy(kappa).sum()) - D_n - target) / scale
+            else:
+                phi = (lam - target) / scale
+            return delta, kappa, P, k, loading, r, res, phi, res * res + phi * phi
+
+        if start is None:  # the first iteration is the tangent predictor from the start
+            q, lam = q0.copy(), lam0
+        else:
+            q, lam = start[0].copy(), start[1]
+        cur = evaluate(q, lam)
+        history: list[float] = []
+        for it in range(MAX_NEWTON):
+            delta, kappa, P, k, loading, r, res, phi, merit = cur
+            if it == 0 and start is None:
+                # at the start point a strut on its envelope is at a kink: take it as loading
+                # if it was loading in the last step (the predictor)
+                kink = start_loading & (kappa_n < law.d_f)
+                loading = loading | kink
+                k = np.where(kink, law.k_s, k)
+            elif res <= opt.tol and abs(phi) <= 1e-9:
+                return q, lam, kappa, P, res, loading
+            kl = np.asarray(BfT @ (k * bc)).ravel()
+            sol = self.solver.solve(k, np.column_stack([-r, kl]))
+            x_r, x_l = sol.x[:, 0], sol.x[:, 1]
+            if mode == "u":
+                dlam = target - lam
+            else:
+                g = np.where(loading, self._dissipation_rate(np.maximum(delta, kappa_n)), 0.0)
+                a = float(g @ (Bf @ x_r))
+                b = float(g @ (bc - Bf @ x_l))
+                if not np.isfinite(b) or abs(b) <= 1e-300:
+                    return None
+                dlam = (-phi * scale - a) / b
+            dq = x_r - x_l * dlam
+            if not (np.all(np.isfinite(dq)) and np.isfinite(dlam)):
+                return None
+            alpha, best = 1.0, None
+            while alpha >= 1.0 / 64:
+                trial = evaluate(q + alpha * dq, lam + alpha * dlam)
+                if best is None or trial[-1] < best[1][-1]:
+                    best = (alpha, trial)
+                if (it == 0 and start is None) or trial[-1] <= (1.0 - 1e-4 * alpha) * merit:
+                    break
+                alpha *= 0.5
+            assert best is not None
+            alpha, cur = best
+            # stagnation (the active set cycling): give up early, the step will be smaller
+            history.append(cur[-1])
+            if len(history) > STAGNATION and history[-1] > 0.5 * history[-1 - STAGNATION]:
+                return None
+            q, lam = q + alpha * dq, lam + alpha * dlam
+        return None
+
+    def _stable(self, delta: FloatArray, kappa: FloatArray) -> bool:
+        """The tangent at fixed control positive definite at a step end (loading struts on
+        their softening slope)."""
+        k = self.law.tangent(self.law.branch(delta, kappa, side=1), kappa)
+        return self.solver.positive(k)
+
+    # ------------------------------------------------------------------ the loop
+    def _default_step_energy(self) -> float:
+        net = self.problem.network
+        x = net.particles.centres[:, 0]
+        i, j = net.pairs[:, 0], net.pairs[:, 1]
+        mid = 0.5 * (float(x.min()) + float(x.max()))
+        crossing = (x[i] - mid) * (x[j] - mid) < 0
+        E_crack = float(self.law.fracture_energy[crossing].sum())
+        if E_crack <= 0:
+            E_crack = float(self.law.fracture_energy.mean()) * 10.0
+        return E_crack / self.options.steps_per_crack
+
+    def _loop(  # noqa: C901 - one loop, kept in one place on purpose
+        self,
+        st: DriverState,
+        on_step: Callable[[DriverState], None] | None,
+        checkpoint: Callable[[DriverState], None] | None,
+        checkpoint_every: int,
+        max_new_steps: int | None = None,
+    ) -> None:
+        law, opt = self.law, self.options
+        first_step = st.history.n_steps
+        hist = st.history
+        st.status, st.message = "running", ""
+        nominal_D = opt.step_energy if opt.step_energy is not None else self._default_step_energy()
+        self.nominal_step_energy = nominal_D
+        q = self._q_of(st.u, st.lam)
+        last: tuple[FloatArray, float, float] | None = (  # the last step's increment
+            (st.last_dq, st.last_dlam, st.last_dD) if st.last_dq.size == q.size else None
+        )
+        while True:
+            if max_new_steps is not None and hist.n_steps - first_step >= max_new_steps:
+                break
+            if hist.n_steps > opt.max_steps:
+                st.status, st.message = "max_steps", f"stopped after {opt.max_steps} steps"
+                break
+            kappa_n = st.kappa
+            delta_n = self.B @ st.u
+            D_n = float(law.dissipated_energy(kappa_n).sum())
+            cap_full = opt.max_step if opt.max_step is not None else 0.1 * st.u_first
+            cap = cap_full * st.step_scale
+            if opt.max_displacement is not None and not st.snapping:
+                cap = min(cap, max(opt.max_displacement - st.lam, 0.0))
+            if st.u_first == 0.0:
+                # linear up to the first strength: one step there
+                rhs = np.asarray(self.BfT @ (law.S * self.bc)).ravel()[:, None]
+                sol = self.solver.solve(law.S, rhs)
+                rate = self.bc - self.Bf @ sol.x[:, 0]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    lim = np.where(rate > 0, (law.d_p - delta_n) / rate, np.inf)
+                lam_first = st.lam + float(lim.min())
+                if not np.isfinite(lam_first):
+                    st.status, st.message = "linear", "no strut is stretched: linear response"
+                    break
+                if opt.max_displacement is not None:
+                    lam_first = min(lam_first, opt.max_displacement)
+                attempts = [("u", lam_first)]
+            elif opt.control == "displacement" or not st.dissipation_control:
+                attempts = [("u", st.lam + cap)]
+            else:
+                attempts = [("D", nominal_D * st.step_scale)]
+            out = None
+            mode = ""
+            for mode, target in attempts:
+                starts: list[tuple[FloatArray, float] | None] = [None]
+                if mode == "D" and last is not None and last[2] > 0:
+                    # secant predictor: the last increment scaled to this step's dissipation
+                    f = float(np.clip(target / last[2], 0.25, 4.0))
+                    starts.insert(0, (q + f * last[0], st.lam + f * last[1]))
+                for start in starts:
+                    out = self._newton(q, st.lam, kappa_n, D_n, mode, target, st.prev_active, start)
+                    if out is not None:
+                        break
+                if out is not None and mode == "D" and out[1] - st.lam > cap_full * (1 + 1e-9):
+                    # the load point would move too far for this ΔD: a u step instead
+                    attempts.append(("u", st.lam + cap))
+                    out = None
+                    continue
+                if (
+                    out is not None
+                    and mode == "u"
+                    and st.u_first > 0.0
+                    and not st.dissipation_control
+                ):
+                    dD = float(law.dissipated_energy(out[2]).sum()) - D_n
+                    falling = float(self.problem.load(self.B.T @ out[3])) < st.load
+                    if opt.control != "displacement" and (dD > 2.0 * nominal_D or falling):
+                        # too much dissipation (or past the peak) for a u step: from here on,
+                        # steps of prescribed dissipation
+                        st.dissipation_control = True
+                        out = None
+                        break
+                if out is not None:
+                    break
+            if out is None and st.dissipation_control and mode == "u" and len(attempts) == 1:
+                continue  # switched to dissipation control: redo the step with it
+            if out is None:
+                st.step_scale *= 0.5
+                st.n_halvings += 1
+                if st.n_halvings > MAX_HALVINGS:
+                    # no finite step converges here (a kink with no consistent side, a
+                    # snap): take the next few steps exactly, event by event
+                    self._event_burst(st, on_step, checkpoint_every)
+                    st.n_bursts += 1
+                    if st.status != "running":
+                        break
+                    st.step_scale = min(1.0, st.step_scale * 2.0**MAX_HALVINGS)
+                    st.n_halvings = 0
+                    q = self._q_of(st.u, st.lam)
+                    last = None
+                    st.last_dq = np.zeros(0)
+                continue
+            q_new, lam, kappa, P, res, loading = out
+            last = (q_new - q, lam - st.lam, float(law.dissipated_energy(kappa).sum()) - D_n)
+            st.last_dq, st.last_dlam, st.last_dD = last
+            u_new = self._full(q_new, lam)
+            delta = self.B @ u_new
+            stable = True
+            if mode == "u" and st.u_first > 0.0:
+                stable = self._stable(delta, kappa)
+                if not stable and opt.control == "displacement":
+                    st.status = "snapback"
+                    st.message = (
+                        f"the path turns back at u = {st.lam:.6g} mm: no stable equilibrium "
+                        "under load-point displacement control (use control 'path')"
+                    )
+                    break
+            if st.u_first == 0.0:
+                st.u_first = lam
+                # the struts that reached their strength start the next step loading
+                loading = delta >= law.d_p * (1.0 - 1e-9)
+            st.n_halvings = 0
+            q = q_new
+            load = float(self.problem.load(self.B.T @ P))
+            dlam = lam - st.lam
+            if dlam < 0 and not st.snapping:
+                st.snapping, st.lam_max = True, st.lam
+            st.W += 0.5 * (st.load + load) * dlam
+            if not st.snapping:
+                st.W_dc += 0.5 * (st.load + load) * dlam
+            if st.snapping and lam >= st.lam_max:
+                st.snapping = False
+            branch = np.where(loading, Branch.SOFTENING, Branch.UNLOADING).astype(np.int8)
+            new_states = self._classify(kappa, branch)
+            changed = np.flatnonzero(new_states != st.states)
+            n_ev = int(np.count_nonzero(law.branch(delta, kappa) != law.branch(delta_n, kappa_n)))
+            st.u, st.lam, st.kappa, st.load, st.states = u_new, lam, kappa, load, new_states
+            st.prev_active = loading
+            step = self._record(st, delta, load, res, n_ev, stable)
+            hist.add_state_changes(step, changed, new_states[changed])
+            if load > st.P_peak:
+                st.P_peak, st.u_peak, st.step_peak = load, st.lam, step
+                st.snapshots.set_peak(self._snapshot(st, step, delta, P))
+            st.snapshots.offer(step, lambda s=step, d=delta, f=P: self._snapshot(st, s, d, f))
+            if st.step_scale < 1.0:
+                st.step_scale = min(1.0, 1.5 * st.step_scale)
+            if on_step is not None:
+                on_step(st)
+            if st.P_peak > 0 and step > st.step_peak and load <= opt.stop_fraction * st.P_peak:
+                st.status = "completed"
+                st.message = f"load fell to {opt.stop_fraction:g} of the peak"
+                break
+            if (
+                opt.max_displacement is not None
+                and st.lam >= opt.max_displacement * (1 - 1e-12)
+                and not st.snapping
+            ):
+                st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
+                break
+            if law.n_struts and np.all(kappa >= law.d_f):
+                st.status, st.message = "completed", "every strut is broken"
+                break
+            if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
+                self._sync_counters(st)
+                checkpoint(st)
+
+    def _event_burst(
+        self, st: DriverState, on_step: Callable[[DriverState], None] | None, every: int
+    ) -> None:
+        """:data:`BURST_EVENTS` steps of the exact event driver from the current state."""
+        if self._events_tangent is None:
+            lr = LowRankTangent(
+                self.Bf,
+                self.law.S,
+                max_rank=self.options.max_rank,
+                method=self.options.factorization,
+            )
+            self.solver.counters.n_factorizations += lr.counters.n_factorizations
+            lr.counters = self.solver.counters  # one count for the whole run
+            self._events_tangent = lr
+        self.tangent = self._events_tangent
+        try:
+            EventDriver._loop(self, st, on_step, None, every, max_new_steps=BURST_EVENTS)
+        finally:
+            self.tangent = self.solver  # type: ignore[assignment]
+
+    def _q_of(self, u: FloatArray, lam: float) -> FloatArray:
+        """The unknowns ``q`` of a full displacement ``u = T q + λ g``."""
+        if self.T is None:
+            return np.asarray(u[self.free], dtype=np.float64).copy()
+        T = self.T
+        rhs = np.asarray(T.T @ (u - lam * self.problem.g)).ravel()
+        return np.asarray(spla.spsolve((T.T @ T).tocsc(), rhs)).ravel()
