@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,37 +34,48 @@ class LCPSolution:
     z: FloatArray
     active: NDArray[np.bool_]
     status: str  # "ok", "unstable" (no positive-definite face), "max_iter"
+    #: The Cholesky factor of ``M_AA`` last computed, with the indices ``A`` it belongs to
+    #: (a caller solving with the same face again can reuse it), or None.
+    chol: tuple[NDArray[np.int64], Any] | None = None
 
 
 def _chol_solve(M: FloatArray, b: FloatArray) -> FloatArray | None:
     """``M⁻¹ b`` by Cholesky, or None if ``M`` is not positive definite."""
+    out = _chol_factor_solve(M, b)
+    return None if out is None else out[0]
+
+
+def _chol_factor_solve(M: FloatArray, b: FloatArray) -> tuple[FloatArray, Any] | None:
+    """``(M⁻¹ b, factor)`` by Cholesky, or None if ``M`` is not positive definite."""
     import scipy.linalg as sla
 
     try:
         c = sla.cho_factor(M, check_finite=False)
     except np.linalg.LinAlgError:
         return None
-    return sla.cho_solve(c, b, check_finite=False)  # type: ignore[no-any-return]
+    return sla.cho_solve(c, b, check_finite=False), c
 
 
 def _warm_start(
     M: FloatArray, q: FloatArray, initial: NDArray[np.bool_], ztol: float
-) -> tuple[FloatArray, NDArray[np.bool_]] | None:
-    """A feasible face solution from a guessed active set (e.g. the previous increment's)."""
+) -> tuple[FloatArray, NDArray[np.bool_], tuple[NDArray[np.int64], Any] | None] | None:
+    """A feasible face solution from a guessed active set (e.g. the previous increment's),
+    with the Cholesky factor of its face."""
     n = q.shape[0]
     active = initial.copy()
     for _ in range(n + 1):
         A = np.flatnonzero(active)
         if A.size == 0:
-            return np.zeros(n), active
-        zA = _chol_solve(M[np.ix_(A, A)], -q[A])
-        if zA is None:
+            return np.zeros(n), active, None
+        fs = _chol_factor_solve(M[np.ix_(A, A)], -q[A])
+        if fs is None:
             return None
+        zA = fs[0]
         neg = zA < -ztol
         if not neg.any():
             z = np.zeros(n)
             z[A] = np.maximum(zA, 0.0)
-            return z, active
+            return z, active, (A, fs[1])
         active[A[neg]] = False
     return None
 
@@ -90,23 +102,25 @@ def solve_stable(
     scale = max(float(np.abs(q).max()), 1e-300)
     ztol = tol * scale
     max_iter = 20 * n + 20 if max_iter is None else max_iter
+    chol: tuple[NDArray[np.int64], Any] | None = None
     if initial is not None and initial.any():
         warm = _warm_start(M, q, initial, ztol)
         if warm is not None:
-            z, active = warm
+            z, active, chol = warm
     for _ in range(max_iter):
         y = M @ z + q
         cand = np.flatnonzero(~active & (y < -ztol))
         if cand.size == 0:
-            return LCPSolution(np.where(active, z, 0.0), active, "ok")
+            return LCPSolution(np.where(active, z, 0.0), active, "ok", chol)
         j = int(cand[np.argmin(y[cand])])
         active[j] = True
         # move to the minimiser on the face, dropping blocking constraints on the way
         for _inner in range(n + 1):
             A = np.flatnonzero(active)
-            zA = _chol_solve(M[np.ix_(A, A)], -q[A])
-            if zA is None:
+            fs = _chol_factor_solve(M[np.ix_(A, A)], -q[A])
+            if fs is None:
                 return LCPSolution(z, active, "unstable")
+            zA, chol = fs[0], (A, fs[1])
             if np.all(zA >= -ztol):
                 z = np.zeros(n)
                 z[A] = np.maximum(zA, 0.0)

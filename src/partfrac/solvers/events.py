@@ -36,6 +36,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
@@ -190,6 +191,8 @@ class _Increment:
     M: FloatArray
     stable: bool = True
     lam_rate: float = 1.0  # load-point displacement per unit parameter
+    #: Cholesky factor of ``M_AA`` for this increment's active kinks (from the LCP), or None
+    chol: object | None = None
 
 
 class EventDriver:
@@ -278,9 +281,13 @@ class EventDriver:
         if inc.active.any():
             act = inc.active
             sA = inc.sig[act]
-            MAA = inc.M[np.ix_(act, act)]
+            b = sA * inc.Z.tdot(rhs)[act]
+            if inc.chol is not None:  # the LCP's factor of this very face
+                y = sla.cho_solve(inc.chol, b, check_finite=False)
+            else:
+                y = np.linalg.solve(inc.M[np.ix_(act, act)], b)
             w = np.zeros(act.size)
-            w[act] = sA * np.linalg.solve(MAA, sA * inc.Z.tdot(rhs)[act])
+            w[act] = sA * y
             x = x + inc.Z.dot(w)
         return x
 
@@ -319,15 +326,25 @@ class EventDriver:
         sig = soft_side[kinks].astype(np.float64)
         M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
 
-        def build(mu: float, z: FloatArray, stable: bool = True) -> _Increment:
+        def build(
+            mu: float,
+            z: FloatArray,
+            stable: bool = True,
+            chol: tuple[IntArray, object] | None = None,
+        ) -> _Increment:
             # mu: the load-point rate per unit parameter (±1 under load-point control)
             vf = mu * v0 + Z.dot(sig * z)
             # one refinement against the true tangent of the chosen sides
             active = z > 0
+            face = None
+            if chol is not None and np.array_equal(chol[0], np.flatnonzero(active)):
+                face = chol[1]
             k_t = k_base.copy()
             k_t[kinks[active]] -= c[kinks[active]]
             res = mu * (f_drive - self.BfT @ (k_t * bc)) - self.BfT @ (k_t * (self.Bf @ vf))
-            proto = _Increment(1, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True)
+            proto = _Increment(
+                1, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True, 1.0, face
+            )
             vf = vf + self._solve_tangent(proto, res)
             r = self.Bf @ vf + mu * bc
             side = np.where(r >= 0, 1, -1).astype(np.int8)
@@ -343,7 +360,7 @@ class EventDriver:
             v = self._full(vf, mu * (1.0 if drive_control else 0.0))
             sign = 1 if mu >= 0 else -1
             return _Increment(
-                sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M, stable, mu
+                sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M, stable, mu, face
             )
 
         def per_gauge(inc: _Increment, z: FloatArray) -> _Increment | None:
@@ -356,7 +373,7 @@ class EventDriver:
 
         sol = complementarity.solve(M, -sig * r0[kinks], initial=last_soft[kinks])
         if sol.status == "ok":
-            first = build(1.0, sol.z)
+            first = build(1.0, sol.z, chol=sol.chol)
             if gauge is None:
                 return first
             out = per_gauge(first, sol.z)
