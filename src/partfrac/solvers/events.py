@@ -454,14 +454,17 @@ class EventDriver:
 
     def _jump(
         self, st: DriverState, kappa: FloatArray
-    ) -> tuple[FloatArray, FloatArray, float] | None:
+    ) -> tuple[FloatArray, FloatArray, float, float] | None:
         """A jump at fixed control to a stable equilibrium of lower energy, where no
         quasi-static increment exists (the path ends: a dynamic snap). From the current
         state along each direction of negative curvature of the tangent with every kink
         strut softening, ``Ψ`` is minimised (L-BFGS, then Newton on the final piece).
-        Returns ``(u, κ, energy released)`` or None when no descent direction is found."""
+        Where none is found, the control is advanced by a small step (1e-6 to 1e-3 of it)
+        and the equilibrium there found by the same minimisation (the path ended: a
+        displacement-controlled machine moves on and the structure snaps).
+        Returns ``(u, κ, energy released, control advance)`` or None."""
         from scipy.optimize import minimize
-        from scipy.sparse.linalg import eigsh, spsolve
+        from scipy.sparse.linalg import eigsh
 
         law = self.law
         u0 = st.u.copy()
@@ -469,8 +472,11 @@ class EventDriver:
         psi0, _ = psi(np.zeros(self.Bf.shape[1]))
         delta0 = self.B @ u0
         flag, kv = self._kinks(delta0, kappa)
-        br = law.branch(np.where(flag, kv + self.eta, delta0), kappa)
-        k = law.tangent(br, kappa)  # every kink strut on its soft (opening) side
+        # every kink strut on its soft side: right of a peak or of the closing point 0, left
+        # of the point where an unloading line reaches zero force (Δ_pl: open to the left)
+        k_p = law.tangent(law.branch(np.where(flag, kv + self.eta, delta0), kappa), kappa)
+        k_m = law.tangent(law.branch(np.where(flag, kv - self.eta, delta0), kappa), kappa)
+        k = np.where(flag, np.minimum(k_p, k_m), k_p)
         Kt = (self.BfT @ sp.diags(k) @ self.Bf).tocsc()
         n = Kt.shape[0]
         try:
@@ -498,18 +504,54 @@ class EventDriver:
                 if res.fun < psi0 - 1e-9 * abs(psi0) and (best is None or res.fun < best[0]):
                     best = (float(res.fun), res.x)
                     break  # the smallest perturbation that reaches a lower equilibrium
-        if best is None:
-            return None
-        q = best[1]
-        u = u0 + self._full(q, 0.0)
-        d = self.B @ u
+        E0 = float(law.stored_energy(delta0, kappa).sum() + law.dissipated_energy(kappa).sum())
+        if best is not None:
+            out = self._polish(u0 + self._full(best[1], 0.0), kappa)
+            if out is not None:
+                E1 = float(law.stored_energy(self.B @ out[0], out[1]).sum())
+                E1 += float(law.dissipated_energy(out[1]).sum())
+                if E0 - E1 > 1e-12 * abs(E0):  # a jump must release energy
+                    return out[0], out[1], E0 - E1, 0.0
+        # No lower equilibrium at this control: the state is still stable here, but the path
+        # ends (no increment of either sign exists). A displacement-controlled machine moves
+        # on: advance the control a little and let the structure find its equilibrium there
+        # (minimise Ψ at the new control from the moved grips).
+        n = self.Bf.shape[1]
+        for rel in (1e-6, 1e-5, 1e-4, 1e-3):
+            dlam = rel * max(abs(st.lam), scale)
+            u_start = u0 + self._full(np.zeros(n), dlam)
+            psi_e = self._potential(u_start, kappa)
+            res = minimize(
+                psi_e,
+                np.zeros(n),
+                jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": 5000, "gtol": 1e-9 * self.P_scale, "ftol": 1e-15},
+            )
+            out = self._polish(u_start + self._full(res.x, 0.0), kappa)
+            if out is None:
+                continue
+            d1 = self.B @ out[0]
+            E1 = float(law.stored_energy(d1, out[1]).sum() + law.dissipated_energy(out[1]).sum())
+            loss = E0 + dlam * st.load - E1  # the machine's work at the load it started from
+            if loss > 1e-12 * abs(E0):
+                return out[0], out[1], loss, dlam
+        return None
+
+    def _polish(self, u: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """Newton from ``u`` on the final piece of a jump (the law is linear there): the
+        equilibrium ``(u, κ)``, or None where it does not converge."""
+        from scipy.sparse.linalg import spsolve
+
+        law = self.law
 
         def history(d: FloatArray) -> FloatArray:
             kap = self._update_kappa(d, kappa)
             return np.where(law.snapback & (d > law.d_p) & np.isfinite(kap), np.inf, kap)
 
+        d = self.B @ u
         kap = history(d)
-        for _ in range(20):  # Newton on the final piece (the law is linear there)
+        for _ in range(20):
             P = law.force(d, kap)
             rf = self.BfT @ P
             if float(np.linalg.norm(rf)) <= self.options.tol * self.P_scale:
@@ -521,19 +563,21 @@ class EventDriver:
             kap = history(d)
         rf = self.BfT @ law.force(d, kap)
         if float(np.linalg.norm(rf)) > self.options.tol * self.P_scale:
-            return None  # the polish did not converge: no equilibrium reached
-        E1 = float(law.stored_energy(d, kap).sum() + law.dissipated_energy(kap).sum())
-        E0 = float(law.stored_energy(delta0, kappa).sum() + law.dissipated_energy(kappa).sum())
-        if not E0 - E1 > 1e-12 * abs(E0):
-            return None  # not a lower equilibrium: a jump must release energy
-        return u, kap, E0 - E1
+            return None
+        return u, kap
 
     def _after_jump(
-        self, st: DriverState, u: FloatArray, kappa: FloatArray, loss: float
+        self, st: DriverState, u: FloatArray, kappa: FloatArray, loss: float, dlam: float = 0.0
     ) -> tuple[FloatArray, FloatArray]:
-        """Take the state a jump reached: record it as one step (control unchanged, flagged
-        ``snapping``), the released energy in ``jump_energy``."""
+        """Take the state a jump reached: record it as one step (flagged ``snapping``), the
+        released energy in ``jump_energy``. ``dlam`` is the control's advance (0 for a jump
+        at fixed control), done at the load the jump started from."""
         law = self.law
+        if dlam:
+            st.W += dlam * st.load
+            if not st.snapping:
+                st.W_dc += dlam * st.load
+            st.lam += dlam
         delta_old = self.B @ st.u
         delta = self.B @ u
         st.n_releases += int(np.count_nonzero(np.isinf(kappa) & np.isfinite(st.kappa)))

@@ -1,0 +1,56 @@
+"""Where the path ends in 3D: a jump with the control advanced, and the run completes.
+
+A 3D prism of 800 spheres (the paper's 1A gradation as in ``benchmarks/tension_3d.py --yade``,
+seed 2) reaches, after its peak, a state where no quasi-static increment of either sign
+exists (the complementarity problem of its kink struts has no stable face) and the state is
+still stable at fixed control: no lower equilibrium there, so a jump at fixed control finds
+nothing. Before session 3 the driver stopped there (status ``no_increment`` after 630 steps;
+so did 3D 1A seed 0, at 25 % of its peak, and 800-sphere seeds 7 and 15). Now the driver
+advances the control by 1e-6 of it (as a displacement-controlled machine moves on) and
+minimises the energy at the new control: the structure snaps to an equilibrium there, the
+energy released is recorded in ``jump_energy`` and the run completes.
+
+The balance W = E + D + jump_energy holds to round-off: the machine's work over the small
+advance is counted at the load the jump started from, and the release is that work plus
+the potential drop between the two equilibria (1e-10 leaves three orders above the
+observed 1e-13).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import partfrac
+from partfrac.geometry import Box, Gradation, pack_random
+from partfrac.geometry.gradation import PAPER_3D_FRACTION_SCALE, paper_area_fractions
+from partfrac.specimens import direct_tension
+
+
+@pytest.fixture(scope="module")
+def result() -> partfrac.Result:
+    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
+    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
+    box1 = Box(np.array([96.0, 36.0, 36.0]))
+    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
+    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
+    particles = pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+    return partfrac.run(direct_tension(particles=particles, dim=3))
+
+
+def test_the_3d_run_completes_through_the_end_of_its_path(result: partfrac.Result) -> None:
+    h = result.history
+    assert result.status == "completed", result.message
+    assert h.column("P")[-1] <= 0.1 * result.peak_load * (1 + 1e-9)
+    J = h.column("jump_energy")
+    jumps = np.flatnonzero(np.diff(J) > 0) + 1
+    assert jumps.size >= 1
+    u = h.column("u")
+    # at least one jump moved the control forward (the path had ended at fixed control)
+    advanced = [i for i in jumps if u[i] > u[i - 1]]
+    assert advanced, "expected a jump with the control advanced"
+    for i in advanced:
+        assert h.column("snapping")[i] == 1.0
+        assert u[i] - u[i - 1] <= 1e-3 * u[i - 1]  # a small advance, not a load step
+    assert float(np.abs(h.column("energy_balance_error")).max()) <= 1e-10
+    assert float(h.column("residual").max()) <= 1e-10
