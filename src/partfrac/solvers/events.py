@@ -45,7 +45,13 @@ from partfrac.material.law import Branch
 from partfrac.solvers import complementarity
 from partfrac.solvers.linear import resolve_method
 from partfrac.solvers.records import History, Snapshot, StrutState
-from partfrac.solvers.tangent import BaseSystem, ColumnOperator, DirectTangent, LowRankTangent
+from partfrac.solvers.tangent import (
+    BaseSystem,
+    ColumnOperator,
+    DirectTangent,
+    LowRankTangent,
+    SolveColumns,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -277,18 +283,25 @@ class EventDriver:
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
         drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``)."""
-        x = inc.factor.solve(rhs, refine=False)
-        if inc.active.any():
-            act = inc.active
+        act = inc.active
+
+        def weights(ztr: FloatArray) -> FloatArray:
             sA = inc.sig[act]
-            b = sA * inc.Z.tdot(rhs)[act]
+            b = sA * ztr[act]
             if inc.chol is not None:  # the LCP's factor of this very face
                 y = sla.cho_solve(inc.chol, b, check_finite=False)
             else:
                 y = np.linalg.solve(inc.M[np.ix_(act, act)], b)
             w = np.zeros(act.size)
             w[act] = sA * y
-            x = x + inc.Z.dot(w)
+            return w
+
+        merged = getattr(inc.factor, "solve_plus_columns", None)  # the low-rank base's
+        if act.any() and merged is not None and isinstance(inc.Z, SolveColumns):
+            return merged(rhs, inc.Z, weights)  # type: ignore[no-any-return]
+        x = inc.factor.solve(rhs, refine=False)
+        if act.any():
+            x = x + inc.Z.dot(weights(inc.Z.tdot(rhs)))
         return x
 
     def _increment(

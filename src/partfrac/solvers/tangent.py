@@ -34,6 +34,7 @@ every solve once against the true base tangent, which removes the bias.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -228,6 +229,30 @@ class _LowRankBase:
         if not refine:
             return self._apply(rhs)
         return _refine(self._apply, self.owner.Bf, self.owner.BfT, self.k, rhs)
+
+    def solve_plus_columns(
+        self, rhs: FloatArray, Z: SolveColumns, weights: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """``K_b⁻¹ rhs + Z w`` with ``w = weights(Zᵀ rhs)`` (the Woodbury solve with the kink
+        columns' low-rank term), in two solves with the factor instead of four: ``K_ref⁻¹ rhs``
+        is shared by ``K_b⁻¹ rhs`` and ``Zᵀ rhs``, and the two corrections are applied by one
+        solve of their summed right-hand sides (the factor is linear)."""
+        own = self.owner
+        y = own.apply_ref(rhs)
+        corr = np.zeros_like(rhs)
+        if self.lu is not None:
+            BO = own.Bf[self.O]
+            corr -= BO.T @ sla.lu_solve(self.lu, BO @ y)
+        zt = Z.BK @ y
+        if Z.X.size:
+            zt = zt - Z.X.T @ (Z.BO @ y)
+        w = weights(np.asarray(zt))
+        corr += Z.BK.T @ w
+        if Z.X.size:
+            corr -= Z.BO.T @ (Z.X @ w)
+        if not corr.any():
+            return y
+        return y + own.apply_ref(corr)
 
     def kink_columns(self, kinks: IntArray) -> tuple[ColumnOperator, FloatArray]:
         own = self.owner
