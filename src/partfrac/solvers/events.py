@@ -333,9 +333,31 @@ class EventDriver:
         F = self.tangent.base(k_base)
         bc = self.bc if drive_control else np.zeros_like(self.bc)
         # unrefined: the increment built from it is refined against the true tangent
-        v0 = F.solve(f_drive - self.BfT @ (k_base * bc), refine=False)
-        r0 = self.Bf @ v0 + bc
+        rhs0 = f_drive - self.BfT @ (k_base * bc)
         Z, G = F.kink_columns(kinks)
+        # The response to the drive with every kink on its stiff side, v0 = K_b⁻¹ rhs0. With
+        # kink columns applied through the factor, only its kink elongations are needed
+        # before the LCP (from K_ref⁻¹ rhs0 and H: one solve), and v0 itself is folded into
+        # the one solve of build() (see LowRankBase.solve_plus_columns).
+        lazy = isinstance(Z, SolveColumns) and hasattr(F, "drive_parts")
+        if lazy:
+            assert isinstance(Z, SolveColumns)
+            Zs = Z
+            y0, c0 = F.drive_parts(rhs0)  # type: ignore[attr-defined]
+            r0k = Zs.tdot_from(y0) + bc[kinks]
+            v0_cache: list[FloatArray] = []
+
+            def v0_full() -> FloatArray:
+                if not v0_cache:
+                    v0_cache.append(y0 + Zs.owner.apply_ref(c0) if c0.any() else y0)
+                return v0_cache[0]
+        else:
+            v0 = F.solve(rhs0, refine=False)
+            r0k = (self.Bf @ v0 + bc)[kinks]
+
+            def v0_full() -> FloatArray:
+                return v0
+
         sig = soft_side[kinks].astype(np.float64)
         M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
 
@@ -346,7 +368,10 @@ class EventDriver:
             chol: tuple[IntArray, object] | None = None,
         ) -> _Increment:
             # mu: the load-point rate per unit parameter (±1 under load-point control)
-            vf = mu * v0 + Z.dot(sig * z)
+            if lazy and not v0_cache:
+                vf = mu * y0 + Zs.dot(sig * z, extra=mu * c0)
+            else:
+                vf = mu * v0_full() + Z.dot(sig * z)
             # one refinement against the true tangent of the chosen sides
             active = z > 0
             face = None
@@ -384,7 +409,7 @@ class EventDriver:
                 return build(inc.lam_rate / rate, z / rate, stable=inc.stable)
             return None
 
-        sol = complementarity.solve(M, -sig * r0[kinks], initial=last_soft[kinks])
+        sol = complementarity.solve(M, -sig * r0k, initial=last_soft[kinks])
         if sol.status == "ok":
             first = build(1.0, sol.z, chol=sol.chol)
             if gauge is None:
@@ -400,7 +425,7 @@ class EventDriver:
             soft_branch = np.where(soft_side > 0, br_p, br_m)[kinks]
             path = complementarity.solve_indirect(
                 M,
-                sig * r0[kinks],
+                sig * r0k,
                 prev_active[kinks],
                 starts=[sol.active],
                 dissipative=soft_branch == Branch.SOFTENING,
@@ -419,11 +444,11 @@ class EventDriver:
         # increment per unit gauge opening directly (see complementarity.solve_gauge)
         assert gauge is not None
         hq = gauge[self.free] if self.T is None else np.asarray(self.T.T @ gauge).ravel()
-        a = float(hq @ v0 + (gauge @ self.problem.g if drive_control else 0.0))
+        a = float(hq @ v0_full() + (gauge @ self.problem.g if drive_control else 0.0))
         w = Z.tdot(hq) if kinks.size else np.zeros(0)
         gs = complementarity.solve_gauge(
             M,
-            sig * r0[kinks],
+            sig * r0k,
             sig * w,
             a,
             last_soft[kinks],

@@ -120,14 +120,20 @@ class SolveColumns:
     BO: sp.csr_matrix
     X: FloatArray
 
-    def dot(self, w: FloatArray) -> FloatArray:
+    def dot(self, w: FloatArray, extra: FloatArray | None = None) -> FloatArray:
+        """``Z w`` (plus ``K_ref⁻¹ extra``, in the same solve)."""
         rhs = self.BK.T @ w
         if self.X.size:
             rhs = rhs - self.BO.T @ (self.X @ w)
+        if extra is not None:
+            rhs = rhs + extra
         return self.owner.apply_ref(rhs)
 
     def tdot(self, x: FloatArray) -> FloatArray:
-        y = self.owner.apply_ref(x)
+        return self.tdot_from(self.owner.apply_ref(x))
+
+    def tdot_from(self, y: FloatArray) -> FloatArray:
+        """``Zᵀ x`` from ``y = K_ref⁻¹ x`` (no solve)."""
         out = self.BK @ y
         if self.X.size:
             out = out - self.X.T @ (self.BO @ y)
@@ -229,6 +235,16 @@ class _LowRankBase:
         if not refine:
             return self._apply(rhs)
         return _refine(self._apply, self.owner.Bf, self.owner.BfT, self.k, rhs)
+
+    def drive_parts(self, rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(y, c)`` with ``K_b⁻¹ rhs = y + K_ref⁻¹ c``: ``y = K_ref⁻¹ rhs`` (one solve) and
+        the Woodbury correction's right-hand side ``c`` (no solve)."""
+        own = self.owner
+        y = own.apply_ref(rhs)
+        if self.lu is None:
+            return y, np.zeros_like(rhs)
+        BO = own.Bf[self.O]
+        return y, -(BO.T @ sla.lu_solve(self.lu, BO @ y))
 
     def solve_plus_columns(
         self, rhs: FloatArray, Z: SolveColumns, weights: Callable[[FloatArray], FloatArray]
