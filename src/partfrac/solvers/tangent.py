@@ -240,7 +240,12 @@ class _LowRankBase:
         """``(y, c)`` with ``K_b⁻¹ rhs = y + K_ref⁻¹ c``: ``y = K_ref⁻¹ rhs`` (one solve) and
         the Woodbury correction's right-hand side ``c`` (no solve)."""
         own = self.owner
-        y = own.apply_ref(rhs)
+        memo = own.drive_memo
+        if memo is not None and memo[0] is own.F and np.array_equal(memo[1], rhs):
+            y = memo[2]  # the drive changes only with the stiffness of grip struts: reuse
+        else:
+            y = own.apply_ref(rhs)
+            own.drive_memo = (own.F, rhs.copy(), y)
         if self.lu is None:
             return y, np.zeros_like(rhs)
         BO = own.Bf[self.O]
@@ -338,6 +343,8 @@ class LowRankTangent:
         self._refactor(S.copy())
 
     def _refactor(self, s_ref: FloatArray) -> None:
+        #: ``(factor, rhs, K_ref⁻¹ rhs)`` of the last drive (see ``drive_parts``)
+        self.drive_memo: tuple[Factor, FloatArray, FloatArray] | None = None
         self.s_ref = s_ref
         self.F = self.factorizer.factor(self.assembler.assemble(s_ref))
         self.counters.n_factorizations += 1
