@@ -56,7 +56,7 @@ def test_step_driver_converges_to_the_event_driver(name: str) -> None:
         D = float(hist.column("dissipated_energy")[-1])
         D_exact = float(exact.history.column("dissipated_energy")[-1])
         assert abs(D - D_exact) <= 1e-3 * D_exact
-        assert hist.column("P")[-1] <= 0.1 * res.peak_load * (1 + 1e-12)
+        assert hist.column("P")[-1] <= 0.1 * res.peak_load * (1 + 1e-9)  # the stop rule's
     assert peaks[0] <= 1e-3
     assert peaks[2] <= 0.5 * peaks[0]
     assert balances[1] <= 0.5 * balances[0]

@@ -767,6 +767,32 @@ class EventDriver:
             },
         )
 
+    def _stopped(
+        self, st: DriverState, step: int, load: float, kappa: FloatArray, drive_control: bool
+    ) -> bool:
+        """The stop rules after a recorded step (status ``completed``, with the reason)."""
+        opt, law = self.options, self.law
+        if (
+            drive_control
+            and st.P_peak > 0
+            and step > st.step_peak
+            and load <= opt.stop_fraction * st.P_peak * (1 + 1e-9)
+        ):
+            st.status = "completed"
+            st.message = f"load fell to {opt.stop_fraction:g} of the peak"
+            return True
+        if (
+            opt.max_displacement is not None
+            and st.lam >= opt.max_displacement * (1 - 1e-12)
+            and not st.snapping
+        ):
+            st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
+            return True
+        if law.n_struts and drive_control and np.all(kappa >= law.d_f):
+            st.status, st.message = "completed", "every strut is broken"
+            return True
+        return False
+
     def _sync_counters(self, st: DriverState) -> None:
         st.n_factorizations = self.tangent.counters.n_factorizations
         st.n_solves = self.tangent.counters.n_solves
@@ -955,24 +981,7 @@ class EventDriver:
             st.snapshots.offer(step, lambda s=step, d=delta, f=P_strut: self._snapshot(st, s, d, f))
             if on_step is not None:
                 on_step(st)
-            if (
-                drive_control
-                and st.P_peak > 0
-                and step > st.step_peak
-                and load <= opt.stop_fraction * st.P_peak * (1 + 1e-9)
-            ):
-                st.status = "completed"
-                st.message = f"load fell to {opt.stop_fraction:g} of the peak"
-                break
-            if (
-                opt.max_displacement is not None
-                and st.lam >= opt.max_displacement * (1 - 1e-12)
-                and not st.snapping
-            ):
-                st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
-                break
-            if m and np.all(kappa >= law.d_f) and drive_control:
-                st.status, st.message = "completed", "every strut is broken"
+            if self._stopped(st, step, load, kappa, drive_control):
                 break
             if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
                 self._sync_counters(st)

@@ -361,7 +361,7 @@ class StepDriver(EventDriver):
         mid = 0.5 * (float(x.min()) + float(x.max()))
         crossing = (x[i] - mid) * (x[j] - mid) < 0
         E_crack = float(self.law.fracture_energy[crossing].sum())
-        if E_crack <= 0:
+        if E_crack <= 0:  # no strut crosses the middle (a tiny network): ten struts' worth
             E_crack = float(self.law.fracture_energy.mean()) * 10.0
         return E_crack / self.options.steps_per_crack
 
@@ -511,19 +511,7 @@ class StepDriver(EventDriver):
                 st.step_scale = min(1.0, 1.5 * st.step_scale)
             if on_step is not None:
                 on_step(st)
-            if st.P_peak > 0 and step > st.step_peak and load <= opt.stop_fraction * st.P_peak:
-                st.status = "completed"
-                st.message = f"load fell to {opt.stop_fraction:g} of the peak"
-                break
-            if (
-                opt.max_displacement is not None
-                and st.lam >= opt.max_displacement * (1 - 1e-12)
-                and not st.snapping
-            ):
-                st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
-                break
-            if law.n_struts and np.all(kappa >= law.d_f):
-                st.status, st.message = "completed", "every strut is broken"
+            if self._stopped(st, step, load, kappa, True):
                 break
             if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
                 self._sync_counters(st)
