@@ -10,6 +10,7 @@ from partfrac.loading.problem import Problem
 from partfrac.results.result import Result
 from partfrac.solvers.events import DriverState, EventDriver, RunOutcome, SolverOptions
 from partfrac.solvers.steps import StepDriver
+from partfrac.solvers.threads import single_blas_thread
 
 #: Hook called with the driver's state (after a step, or at a checkpoint).
 StateHook = Callable[[DriverState], None]
@@ -71,12 +72,13 @@ def solve(
         out = _finished(resume)
     else:
         driver = StepDriver if options.driver == "steps" else EventDriver
-        out = driver(problem, options).run(
-            resume=resume,
-            on_step=on_step,
-            checkpoint=checkpoint,
-            checkpoint_every=checkpoint_every,
-        )
+        with single_blas_thread():  # the same result whatever the thread count
+            out = driver(problem, options).run(
+                resume=resume,
+                on_step=on_step,
+                checkpoint=checkpoint,
+                checkpoint_every=checkpoint_every,
+            )
     wall = time.perf_counter() - t0
     params = dict(parameters or {})
     params.setdefault("depth", problem.description.get("depth", 1.0))
