@@ -56,6 +56,10 @@ from partfrac.solvers.tangent import (
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
+#: Where no strut is open, an increment's refinement is skipped if its residual is below this
+#: share of the forces it sums (see :meth:`EventDriver._refined_enough`).
+REFINE_SKIP = 1e-11
+
 
 @dataclass(frozen=True)
 class SolverOptions:
@@ -222,6 +226,7 @@ class EventDriver:
             self.Bf = (B @ self.T).tocsr()
             self.bc = np.asarray(B @ problem.g).ravel()
         self.BfT = self.Bf.T.tocsr()
+        self.absBfT = abs(self.BfT)
         control = self.options.control
         if control in ("path", "displacement"):
             self.gauge: FloatArray | None = None
@@ -280,6 +285,32 @@ class EventDriver:
         # a strut that just reached its strength (within round-off) has not softened yet
         return np.where((new > law.d_p) & (new <= law.d_p + 2.0 * self.eta), law.d_p, new)
 
+    def _refined_enough(
+        self,
+        exact: bool,
+        res: FloatArray,
+        mu: float,
+        k_t: FloatArray,
+        vf: FloatArray,
+        bc: FloatArray,
+        f_drive: FloatArray,
+    ) -> bool:
+        """Whether an increment's refinement (two solves with the factor) can be skipped.
+
+        The factored operator equals the true tangent except for the residual stiffness it
+        gives open struts (see :mod:`partfrac.solvers.tangent`). Where no strut is open
+        (``exact``: every base stiffness positive, as before the first strut breaks), the
+        residual ``res = μ f − Bᵀ k_t (B v + μ b_c)`` of the increment is round-off; it is
+        then skipped if it is also below :data:`REFINE_SKIP` of the forces it sums,
+        ``|Bᵀ| |k_t (B v + μ b_c)| + |μ f|`` at the worst DOF (measured: ≤ 3·10⁻¹⁵ in the 3D
+        1A run, ≤ 2.4·10⁻¹³ in the 2D 3A run; the bound only guards against an ill-conditioned
+        low-rank solve). Each step's Newton correction checks equilibrium to ``tol`` as before.
+        """
+        if not exact:
+            return False
+        terms = self.absBfT @ np.abs(k_t * (self.Bf @ vf + mu * bc)) + abs(mu) * np.abs(f_drive)
+        return bool(np.abs(res).max() <= REFINE_SKIP * float(terms.max(initial=0.0)))
+
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
         drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``)."""
@@ -327,6 +358,7 @@ class EventDriver:
         k_m = law.tangent(br_m, kappa)
         base_plus = k_p >= k_m
         k_base = np.where(base_plus, k_p, k_m)
+        exact = bool(np.all(k_base > 0.0))  # no open strut: the factored operator is exact
         soft_side = np.where(base_plus, -1, 1).astype(np.int8)
         c = np.abs(k_p - k_m)
         kinks = np.flatnonzero(flag & (c > 0))
@@ -383,7 +415,8 @@ class EventDriver:
             proto = _Increment(
                 1, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True, 1.0, face
             )
-            vf = vf + self._solve_tangent(proto, res)
+            if not self._refined_enough(exact, res, mu, k_t, vf, bc, f_drive):
+                vf = vf + self._solve_tangent(proto, res)
             r = self.Bf @ vf + mu * bc
             side = np.where(r >= 0, 1, -1).astype(np.int8)
             active = np.zeros(law.n_struts, dtype=bool)

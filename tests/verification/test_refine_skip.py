@@ -1,0 +1,42 @@
+"""Skipping an increment's refinement where its residual is round-off only
+(``EventDriver._refined_enough``): fewer solves, the same curve.
+
+The reference is the same run with the refinement always done (``REFINE_SKIP = 0``). The
+skipped corrections are round-off (≤ 5·10⁻¹³ of the increment in the 3D 1A run), so the
+curves agree to far below any physical tolerance but not bit for bit: each event's time
+moves by round-off, and that accumulates over the run's events; 10⁻⁹ relative on the peak
+load and the dissipated energy is ~10⁴ times that round-off and ~10⁴ times below the
+curves' physical resolution. The energy balance must stay at round-off (1e-12).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import partfrac
+import partfrac.solvers.events as events
+from partfrac.specimens.tension import direct_tension
+
+
+def _run(name: str, dim: int, skip: float, monkeypatch: pytest.MonkeyPatch) -> dict:
+    monkeypatch.setattr(events, "REFINE_SKIP", skip)
+    spec = direct_tension(name, dim=dim, seed=1)
+    return partfrac.run(spec, stop_fraction=0.5).summary()
+
+
+@pytest.mark.parametrize(("name", "dim"), [("1A", 2), ("3A", 2)])
+def test_skipped_refinements_save_solves_and_keep_the_curve(
+    name: str, dim: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    default = events.REFINE_SKIP
+    always = _run(name, dim, 0.0, monkeypatch)
+    skipped = _run(name, dim, default, monkeypatch)
+    assert always["status"] == skipped["status"] == "completed"
+    # until the first strut breaks, every refinement is skipped: two solves fewer per event
+    assert skipped["n_solves"] < 0.8 * always["n_solves"]
+    for q in ("peak_load", "u_at_peak", "dissipated_energy"):
+        assert abs(skipped[q] - always[q]) <= 1e-9 * abs(always[q]), q
+    assert skipped["max_energy_balance_error"] <= 1e-12
+    assert skipped["max_residual"] <= 1e-10  # the driver's tolerance, checked every step
+    assert np.isfinite(skipped["final_load"])
