@@ -34,8 +34,8 @@ class LCPSolution:
     z: FloatArray
     active: NDArray[np.bool_]
     status: str  # "ok", "unstable" (no positive-definite face), "max_iter"
-    #: The Cholesky factor of ``M_AA`` last computed, with the indices ``A`` it belongs to
-    #: (a caller solving with the same face again can reuse it), or None.
+    #: The Cholesky factor of ``M_AA`` last computed (an object with ``solve(b)``), with the
+    #: indices ``A`` it belongs to (a caller solving with the same face again can reuse it).
     chol: tuple[NDArray[np.int64], Any] | None = None
 
 
@@ -43,6 +43,18 @@ def _chol_solve(M: FloatArray, b: FloatArray) -> FloatArray | None:
     """``M⁻¹ b`` by Cholesky, or None if ``M`` is not positive definite."""
     out = _chol_factor_solve(M, b)
     return None if out is None else out[0]
+
+
+@dataclass(frozen=True)
+class DenseFace:
+    """The Cholesky factor of a face block ``M_AA`` (scipy's ``cho_factor``)."""
+
+    c: Any
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        import scipy.linalg as sla
+
+        return sla.cho_solve(self.c, b, check_finite=False)  # type: ignore[no-any-return]
 
 
 def _chol_factor_solve(M: FloatArray, b: FloatArray) -> tuple[FloatArray, Any] | None:
@@ -53,11 +65,181 @@ def _chol_factor_solve(M: FloatArray, b: FloatArray) -> tuple[FloatArray, Any] |
         c = sla.cho_factor(M, check_finite=False)
     except np.linalg.LinAlgError:
         return None
-    return sla.cho_solve(c, b, check_finite=False), c
+    return sla.cho_solve(c, b, check_finite=False), DenseFace(c)
+
+
+#: A cached face grows by bordering by at most this many indices at a time; a larger change
+#: (or any removal) refactors.
+GROW_MAX = 8
+
+
+@dataclass
+class PackedFace:
+    """``M_PP = L Lᵀ`` for the cached order ``P``: the rows of ``L`` packed one after the other
+    (``Lᵀ`` in LAPACK's packed upper storage), solved with BLAS ``tpsv``. ``pos`` maps the
+    sorted face ``A`` into ``P``."""
+
+    ap: FloatArray
+    n: int
+    pos: NDArray[np.int64]
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        from scipy.linalg.blas import dtpsv
+
+        x = np.empty(self.n)
+        x[self.pos] = b
+        y = dtpsv(self.n, self.ap, x, lower=0, trans=1)  # L y = b  (Uᵀ y = b, U = Lᵀ)
+        x = dtpsv(self.n, self.ap, y, lower=0, trans=0)  # Lᵀ x = y
+        return x[self.pos]  # type: ignore[no-any-return]
+
+
+class FaceFactors:
+    """The Cholesky factor of the last face block of an LCP, kept across the increments of a
+    run and grown by bordering when the face gains an index.
+
+    Successive increments solve LCPs whose matrices share most rows: an event adds a kink or
+    two, and the face of the next increment is the last one plus the strut that just reached
+    its strength. Refactoring ``M_AA`` costs O(q³) per event (q ≈ 10³ softening struts in
+    3D); appending a row to its factor, ``l = L⁻¹ m_Pj``, ``d = √(m_jj − lᵀl)``, costs O(q²).
+
+    Rows are identified across increments by strut ids, and a cached row is valid while the
+    caller's ``key`` (bytes that fix the entries of ``G`` between strut ids: a digest of the
+    factored reference and of the changed struts of the low-rank tangent) and the row's
+    ``mark`` (its tangent drop and soft side) are unchanged; otherwise the cache is dropped
+    and the face factored afresh (LAPACK ``potrf`` in the sorted order). A grown factor
+    differs from a fresh one by round-off, so the cache is part of a run's state: the driver
+    saves it in its checkpoints (:meth:`dump`, :meth:`load`), and a resumed run equals an
+    uninterrupted one bit for bit.
+    """
+
+    def __init__(self) -> None:
+        self.reset()
+        self.n_fresh = 0
+        self.n_grown = 0
+        self.n_reused = 0
+
+    def reset(self) -> None:
+        self.key: object = None
+        self.ids = np.zeros(0, dtype=np.int64)  # strut ids in the factor's order P
+        self.marks = np.zeros(0)
+        self.ap = np.zeros(0)
+        self.rows: NDArray[np.int64] | None = None  # rows of P in the bound matrix
+
+    def dump(self) -> tuple[bytes, NDArray[np.int64], FloatArray, FloatArray]:
+        """``(key, ids, marks, packed factor)``: what :meth:`load` needs (copies)."""
+        n = self.ids.size
+        key = self.key if isinstance(self.key, bytes) else b""
+        return key, self.ids.copy(), self.marks.copy(), self.ap[: n * (n + 1) // 2].copy()
+
+    def load(self, key: bytes, ids: NDArray[np.int64], marks: FloatArray, ap: FloatArray) -> None:
+        """Take the state that :meth:`dump` returned (e.g. from a checkpoint)."""
+        self.reset()
+        n = ids.size
+        if not key or n == 0 or ap.size != n * (n + 1) // 2 or marks.size != n:
+            return
+        self.key = bytes(key)
+        self.ids = np.asarray(ids, dtype=np.int64).copy()
+        self.marks = np.asarray(marks, dtype=np.float64).copy()
+        self.ap = np.asarray(ap, dtype=np.float64).copy()
+
+    def bind(self, key: bytes | None, ids: NDArray[np.int64], marks: FloatArray) -> None:
+        """Start an increment whose matrix has rows for the struts ``ids`` (sorted) with
+        ``marks``; keep the cached factor if it is still valid for them."""
+        self._ids, self._marks = ids, marks
+        if key is None or key != self.key or self.ids.size == 0:
+            self.reset()
+            self.key = key
+            return
+        rows = np.minimum(np.searchsorted(ids, self.ids), max(ids.size - 1, 0))
+        ok = ids.size > 0 and np.array_equal(ids[rows], self.ids)
+        if not ok or not np.array_equal(marks[rows], self.marks):
+            self.reset()
+            self.key = key
+            return
+        self.rows = rows
+
+    def _fresh(
+        self, M: FloatArray, A: NDArray[np.int64], b: FloatArray
+    ) -> tuple[FloatArray, Any] | None:
+        self.n_fresh += 1
+        out = _chol_factor_solve(M[A][:, A], b)  # = M[ix_(A, A)]
+        if out is None or self.key is None:
+            return out
+        U, lower = out[1].c
+        if lower:
+            U = U.T
+        # the rows of L = Uᵀ one after the other: the columns of U's upper triangle
+        cols = [U[: j + 1, j] for j in range(A.size)]
+        self.ap = np.concatenate(cols) if cols else np.zeros(0)
+        self.ids = self._ids[A].copy()
+        self.marks = self._marks[A].copy()
+        self.rows = A.copy()
+        return out
+
+    def factor_solve(
+        self, M: FloatArray, A: NDArray[np.int64], b: FloatArray
+    ) -> tuple[FloatArray, Any] | None:
+        """``(M_AA⁻¹ b, face)`` for the sorted face ``A`` of the bound matrix, or None if
+        ``M_AA`` is not positive definite."""
+        from scipy.linalg.blas import dtpsv
+
+        if self.key is None or self.rows is None or self.rows.size == 0:
+            return self._fresh(M, A, b)
+        inA = np.zeros(M.shape[0], dtype=bool)
+        inA[A] = True
+        if not inA[self.rows].all():
+            return self._fresh(M, A, b)  # the face lost a cached index
+        inP = np.zeros(M.shape[0], dtype=bool)
+        inP[self.rows] = True
+        new = np.flatnonzero(inA & ~inP)
+        if new.size > GROW_MAX:
+            return self._fresh(M, A, b)
+        rows, n = self.rows, self.rows.size
+        n_final = n + new.size
+        need = n_final * (n_final + 1) // 2
+        if self.ap.size < need:  # grow the packed buffer geometrically (appends are O(q²))
+            buf = np.empty(max(need, int(1.5 * self.ap.size)))
+            buf[: n * (n + 1) // 2] = self.ap[: n * (n + 1) // 2]
+            self.ap = buf
+        ap = self.ap
+        for j in new:
+            l = dtpsv(n, ap, M[rows, j], lower=0, trans=1)  # noqa: E741 - L l = m_Pj
+            d2 = float(M[j, j] - l @ l)
+            if not d2 > 0.0:
+                return None  # M_AA is not positive definite (the cache stays as it was)
+            start = n * (n + 1) // 2
+            ap[start : start + n] = l
+            ap[start + n] = np.sqrt(d2)
+            rows = np.append(rows, j)
+            n += 1
+        if new.size:
+            self.n_grown += 1
+            self.rows = rows
+            self.ids = self._ids[rows].copy()
+            self.marks = self._marks[rows].copy()
+        else:
+            self.n_reused += 1
+        order = np.argsort(rows)  # rows[order] == A (sorted)
+        pos = np.empty(n, dtype=np.int64)
+        pos[:] = order
+        face = PackedFace(ap, n, pos)
+        return face.solve(b), face
+
+
+def _face_solve(
+    M: FloatArray, A: NDArray[np.int64], b: FloatArray, faces: FaceFactors | None
+) -> tuple[FloatArray, Any] | None:
+    if faces is not None:
+        return faces.factor_solve(M, A, b)
+    return _chol_factor_solve(M[np.ix_(A, A)], b)
 
 
 def _warm_start(
-    M: FloatArray, q: FloatArray, initial: NDArray[np.bool_], ztol: float
+    M: FloatArray,
+    q: FloatArray,
+    initial: NDArray[np.bool_],
+    ztol: float,
+    faces: FaceFactors | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_], tuple[NDArray[np.int64], Any] | None] | None:
     """A feasible face solution from a guessed active set (e.g. the previous increment's),
     with the Cholesky factor of its face."""
@@ -67,7 +249,7 @@ def _warm_start(
         A = np.flatnonzero(active)
         if A.size == 0:
             return np.zeros(n), active, None
-        fs = _chol_factor_solve(M[np.ix_(A, A)], -q[A])
+        fs = _face_solve(M, A, -q[A], faces)
         if fs is None:
             return None
         zA = fs[0]
@@ -87,12 +269,14 @@ def solve_stable(
     tol: float = 1e-12,
     max_iter: int | None = None,
     initial: NDArray[np.bool_] | None = None,
+    faces: FaceFactors | None = None,
 ) -> LCPSolution:
     """A solution of ``z ≥ 0, Mz + q ≥ 0, zᵀ(Mz + q) = 0`` with ``M_AA`` positive definite.
 
     ``tol`` is relative to the largest |q|. Returns status ``"unstable"`` when the active set
     that the complementarity demands cannot be made positive definite (the increment has no
-    stable solution: a snapback or an unstable bifurcation under this control).
+    stable solution: a snapback or an unstable bifurcation under this control). ``faces``
+    (bound to ``M``) keeps the face factors across calls (see :class:`FaceFactors`).
     """
     n = q.shape[0]
     z = np.zeros(n)
@@ -104,7 +288,7 @@ def solve_stable(
     max_iter = 20 * n + 20 if max_iter is None else max_iter
     chol: tuple[NDArray[np.int64], Any] | None = None
     if initial is not None and initial.any():
-        warm = _warm_start(M, q, initial, ztol)
+        warm = _warm_start(M, q, initial, ztol, faces)
         if warm is not None:
             z, active, chol = warm
     for _ in range(max_iter):
@@ -117,7 +301,7 @@ def solve_stable(
         # move to the minimiser on the face, dropping blocking constraints on the way
         for _inner in range(n + 1):
             A = np.flatnonzero(active)
-            fs = _chol_factor_solve(M[np.ix_(A, A)], -q[A])
+            fs = _face_solve(M, A, -q[A], faces)
             if fs is None:
                 return LCPSolution(z, active, "unstable")
             zA, chol = fs[0], (A, fs[1])
@@ -227,12 +411,14 @@ def solve(
     *,
     enumerate_up_to: int = 10,
     initial: NDArray[np.bool_] | None = None,
+    faces: FaceFactors | None = None,
 ) -> LCPSolution:
     """A stable solution: greedy active set (warm-started from ``initial``, a guess of the
-    active set), then descent, then (small problems) every subset."""
-    sol = solve_stable(M, q, initial=initial)
+    active set, with the face factors ``faces`` kept across calls), then descent, then
+    (small problems) every subset."""
+    sol = solve_stable(M, q, initial=initial, faces=faces)
     if sol.status != "ok" and initial is not None:
-        sol = solve_stable(M, q)
+        sol = solve_stable(M, q, faces=faces)
     if sol.status == "ok":
         return sol
     sol2 = solve_descent(M, q)

@@ -31,12 +31,13 @@ forces decreasing to zero, event by event; the work done on it is counted as dis
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
@@ -51,6 +52,7 @@ from partfrac.solvers.tangent import (
     DirectTangent,
     LowRankTangent,
     SolveColumns,
+    _LowRankBase,
 )
 
 FloatArray = NDArray[np.float64]
@@ -201,8 +203,9 @@ class _Increment:
     M: FloatArray
     stable: bool = True
     lam_rate: float = 1.0  # load-point displacement per unit parameter
-    #: Cholesky factor of ``M_AA`` for this increment's active kinks (from the LCP), or None
-    chol: object | None = None
+    #: Cholesky factor of ``M_AA`` for this increment's active kinks (from the LCP: a
+    #: ``complementarity.DenseFace`` or ``PackedFace``, with ``solve(b)``), or None
+    chol: complementarity.DenseFace | complementarity.PackedFace | None = None
 
 
 class EventDriver:
@@ -236,6 +239,8 @@ class EventDriver:
             names = ", ".join(["path", "displacement", *problem.gauges])
             raise ValueError(f"control: expected one of {names}, got {control!r}")
         self._make_tangent()
+        #: LCP face factors kept across increments (saved in checkpoints)
+        self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
         self.P_scale = law.strength_scale
 
@@ -319,10 +324,11 @@ class EventDriver:
         def weights(ztr: FloatArray) -> FloatArray:
             sA = inc.sig[act]
             b = sA * ztr[act]
+            y: FloatArray
             if inc.chol is not None:  # the LCP's factor of this very face
-                y = sla.cho_solve(inc.chol, b, check_finite=False)
+                y = inc.chol.solve(b)
             else:
-                y = np.linalg.solve(inc.M[np.ix_(act, act)], b)
+                y = np.asarray(np.linalg.solve(inc.M[np.ix_(act, act)], b), dtype=np.float64)
             w = np.zeros(act.size)
             w[act] = sA * y
             return w
@@ -391,13 +397,18 @@ class EventDriver:
                 return v0
 
         sig = soft_side[kinks].astype(np.float64)
-        M = np.diag(1.0 / c[kinks]) - np.outer(sig, sig) * G
+        # M = C⁻¹ − Σ G Σ, built in place in G (a fresh array): the same values as
+        # np.diag(1/c) − np.outer(σ, σ) G, in one pass
+        M = G
+        M *= -sig[:, None]
+        M *= sig[None, :]
+        M.flat[:: kinks.size + 1] += 1.0 / c[kinks]
 
         def build(
             mu: float,
             z: FloatArray,
             stable: bool = True,
-            chol: tuple[IntArray, object] | None = None,
+            chol: tuple[IntArray, Any] | None = None,
         ) -> _Increment:
             # mu: the load-point rate per unit parameter (±1 under load-point control)
             if lazy and not v0_cache:
@@ -406,7 +417,7 @@ class EventDriver:
                 vf = mu * v0_full() + Z.dot(sig * z)
             # one refinement against the true tangent of the chosen sides
             active = z > 0
-            face = None
+            face: Any = None
             if chol is not None and np.array_equal(chol[0], np.flatnonzero(active)):
                 face = chol[1]
             k_t = k_base.copy()
@@ -442,7 +453,15 @@ class EventDriver:
                 return build(inc.lam_rate / rate, z / rate, stable=inc.stable)
             return None
 
-        sol = complementarity.solve(M, -sig * r0k, initial=last_soft[kinks])
+        key = None
+        if isinstance(F, _LowRankBase):  # G between two struts is fixed by these
+            own = F.owner
+            h = hashlib.blake2b(own.ref_digest, digest_size=16)
+            h.update(F.O.tobytes())
+            h.update(own.operator_stiffness(k_base)[F.O].tobytes())
+            key = h.digest()
+        self.faces.bind(key, kinks, sig * c[kinks])
+        sol = complementarity.solve(M, -sig * r0k, initial=last_soft[kinks], faces=self.faces)
         if sol.status == "ok":
             first = build(1.0, sol.z, chol=sol.chol)
             if gauge is None:
@@ -771,6 +790,10 @@ class EventDriver:
                 resume.n_factorizations,
                 resume.n_solves,
             )
+        if resume is not None:  # the LCP face factors of the saved run
+            self.faces.load(
+                resume.face_key.tobytes(), resume.face_ids, resume.face_marks, resume.face_ap
+            )
         try:
             self._loop(st, on_step, checkpoint, checkpoint_every)
         finally:
@@ -829,6 +852,9 @@ class EventDriver:
     def _sync_counters(self, st: DriverState) -> None:
         st.n_factorizations = self.tangent.counters.n_factorizations
         st.n_solves = self.tangent.counters.n_solves
+        key, ids, marks, ap = self.faces.dump()
+        st.face_key = np.frombuffer(key, dtype=np.uint8).copy()
+        st.face_ids, st.face_marks, st.face_ap = ids, marks, ap
         if isinstance(self.tangent, LowRankTangent):
             st.s_ref = self.tangent.s_ref.copy()
             st.tangent_members = self.tangent.members.copy()
@@ -849,6 +875,8 @@ class EventDriver:
         P_strut = law.force(delta, st.kappa)
         st.status, st.message = "running", ""
         first_step = hist.n_steps
+        if max_new_steps is not None:
+            self.faces.reset()  # a burst of the finite-step driver starts without them
         while True:
             if max_new_steps is not None and hist.n_steps - first_step >= max_new_steps:
                 break  # a burst of events for the finite-step driver: still running
@@ -1068,6 +1096,11 @@ class DriverState:
     last_dq: FloatArray = field(default_factory=lambda: np.zeros(0))  # its last increment
     last_dlam: float = 0.0
     last_dD: float = 0.0
+    #: The LCP face factor kept across increments (``complementarity.FaceFactors.dump``)
+    face_key: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    face_ids: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    face_marks: FloatArray = field(default_factory=lambda: np.zeros(0))
+    face_ap: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
 class _SnapshotKeeper:

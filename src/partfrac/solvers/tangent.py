@@ -34,6 +34,7 @@ every solve once against the true base tangent, which removes the bias.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -281,20 +282,23 @@ class _LowRankBase:
             return DenseColumns(np.zeros((own.Bf.shape[1], 0))), np.zeros((0, 0))
         own.ensure(kinks)
         pk = own.pos[kinks]
-        HKK = own.H[np.ix_(pk, pk)]
+        H = own.H
+        HKK = H[pk][:, pk]  # rows, then columns: the same entries as H[ix_(pk, pk)], faster
         if self.lu is None:
             X = np.zeros((0, kinks.size))
-            G = HKK
+            G = HKK  # exactly symmetric (H is kept so)
         else:
-            HOK = own.H[np.ix_(self.pos_O, pk)]
+            HOK = H[self.pos_O][:, pk]
             X = sla.lu_solve(self.lu, HOK)
             G = HKK - HOK.T @ X
+            G = G + G.T
+            G *= 0.5  # symmetric to round-off: made exactly so
         Z: ColumnOperator
         if own.dense:
             Z = WoodburyColumns(own.W[:, pk], self.WO, X)
         else:
             Z = SolveColumns(own, own.Bf[kinks], own.Bf[self.O], X)
-        return Z, 0.5 * (G + G.T)
+        return Z, G
 
 
 class LowRankTangent:
@@ -345,6 +349,8 @@ class LowRankTangent:
     def _refactor(self, s_ref: FloatArray) -> None:
         #: ``(factor, rhs, K_ref⁻¹ rhs)`` of the last drive (see ``drive_parts``)
         self.drive_memo: tuple[Factor, FloatArray, FloatArray] | None = None
+        #: identifies the reference (and so ``H``) by its content: equal after a resume
+        self.ref_digest = hashlib.blake2b(s_ref.tobytes(), digest_size=16).digest()
         self.s_ref = s_ref
         self.F = self.factorizer.factor(self.assembler.assemble(s_ref))
         self.counters.n_factorizations += 1

@@ -1,0 +1,95 @@
+"""Per-event cost of the event driver in 3D: this session's savings against the plain path.
+
+Runs the first ``--events`` events of a 3D direct-tension specimen twice in one process:
+
+* ``plain``: every increment refined (two solves with the factor) and every LCP face block
+  ``M_AA`` Cholesky-factored afresh (LAPACK ``potrf``, O(q³) per event);
+* ``current``: the refinement skipped where no strut is open (the factored operator is then
+  the true tangent, see ``EventDriver._refined_enough``), and the face factor kept across
+  increments and grown by bordering (``complementarity.FaceFactors``, O(q²) per event).
+
+It prints, per variant: events, CPU and wall time, sparse solves, face factorizations
+(fresh / grown / reused), the final load and its relative difference from ``plain``, the
+worst energy-balance error; then the ratio plain / current of CPU time.
+
+Run::
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py                      # 1A, 1500 events
+    OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py --size 2A --events 800
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import partfrac.solvers.complementarity as complementarity
+import partfrac.solvers.events as events
+from partfrac.results.run import solve
+from partfrac.solvers.events import SolverOptions
+from partfrac.specimens.tension import direct_tension
+
+
+def _run(problem: object, n: int, plain: bool) -> dict[str, float]:
+    skip, grow = events.REFINE_SKIP, complementarity.GROW_MAX
+    if plain:
+        events.REFINE_SKIP = 0.0  # refine every increment
+        complementarity.GROW_MAX = -1  # every face factored afresh
+    counts: dict[str, int] = {}
+    orig = events.EventDriver.run
+
+    def run(self: events.EventDriver, **kw: object) -> object:
+        try:
+            return orig(self, **kw)  # type: ignore[arg-type]
+        finally:
+            f = self.faces
+            counts.update(fresh=f.n_fresh, grown=f.n_grown, reused=f.n_reused)
+
+    events.EventDriver.run = run  # type: ignore[method-assign]
+    try:
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = solve(problem, SolverOptions(max_steps=n))  # type: ignore[arg-type]
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        events.EventDriver.run = orig  # type: ignore[method-assign]
+        events.REFINE_SKIP, complementarity.GROW_MAX = skip, grow
+    s = res.summary()
+    return {
+        "events": s["n_steps"] - 1,
+        "cpu": cpu,
+        "wall": wall,
+        "solves": s["n_solves"],
+        "load": s["final_load"],
+        "balance": s["max_energy_balance_error"],
+        "softening": float(res.history.table()["n_softening"][-1]),
+        **counts,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size", default="1A", help="3D paper specimen (1A, 2A, 3A)")
+    ap.add_argument("--events", type=int, default=1500)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    problem = direct_tension(args.size, dim=3, seed=args.seed).problem
+    rows = {name: _run(problem, args.events, name == "plain") for name in ("plain", "current")}
+    ref = rows["plain"]
+    print(f"3D {args.size} seed {args.seed}, first {args.events} events")
+    print(
+        "| variant | events | softening at end | CPU [s] | wall [s] | solves "
+        "| faces fresh / grown / reused | final load [N] | vs plain | max balance error |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, r in rows.items():
+        rel = abs(r["load"] - ref["load"]) / abs(ref["load"])
+        print(
+            f"| {name} | {r['events']} | {r['softening']:.0f} | {r['cpu']:.1f} | {r['wall']:.1f} "
+            f"| {r['solves']} | {r['fresh']} / {r['grown']} / {r['reused']} | {r['load']:.6f} "
+            f"| {rel:.1e} | {r['balance']:.1e} |"
+        )
+    print(f"CPU time plain / current = {ref['cpu'] / rows['current']['cpu']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""The LCP face factors kept across increments (``complementarity.FaceFactors``): a factor
+grown by bordering solves like a fresh Cholesky factor; indefinite faces are refused; a
+changed key or mark drops the cache; a dumped and loaded cache solves bit for bit alike."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from partfrac.solvers.complementarity import FaceFactors, solve, solve_stable
+
+
+def _spd(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    return A @ A.T / n + np.eye(n)  # eigenvalues in [1, ~5]: condition number ≈ 5
+
+
+def _bound(M: np.ndarray, ids: np.ndarray, key: bytes = b"k") -> FaceFactors:
+    f = FaceFactors()
+    f.bind(key, ids, np.ones(ids.size))
+    return f
+
+
+def test_grown_factor_solves_like_a_fresh_one() -> None:
+    n = 40
+    M = _spd(n, 0)
+    ids = np.arange(100, 100 + n, dtype=np.int64)
+    f = _bound(M, ids)
+    A = np.arange(0, 30, dtype=np.int64)
+    b = np.random.default_rng(1).standard_normal(n)
+    f.factor_solve(M, A, b[A])
+    assert f.n_fresh == 1
+    # the next increment: the same rows plus three more, in the middle of the order
+    f.bind(b"k", ids, np.ones(n))
+    A2 = np.sort(np.concatenate([A, [31, 35, 39]])).astype(np.int64)
+    x, face = f.factor_solve(M, A2, b[A2])
+    assert f.n_grown == 1 and f.n_fresh == 1
+    ref = sla.solve(M[np.ix_(A2, A2)], b[A2], assume_a="pos")
+    # condition number ≈ 5, 33 unknowns: a backward-stable solve is good to ~10 ε
+    assert np.abs(x - ref).max() <= 1e-13 * np.abs(ref).max()
+    assert np.abs(face.solve(b[A2]) - ref).max() <= 1e-13 * np.abs(ref).max()
+    # the same face again: reused, no factorization
+    f.bind(b"k", ids, np.ones(n))
+    f.factor_solve(M, A2, b[A2])
+    assert f.n_reused == 1 and f.n_fresh == 1
+
+
+def test_indefinite_growth_is_refused_and_the_cache_kept() -> None:
+    n = 10
+    M = _spd(n, 2)
+    M[9, :9] = M[:9, 9] = 10.0  # row 9 makes any face holding it indefinite
+    ids = np.arange(n, dtype=np.int64)
+    f = _bound(M, ids)
+    A = np.arange(5, dtype=np.int64)
+    f.factor_solve(M, A, np.ones(5))
+    assert f.factor_solve(M, np.array([0, 1, 2, 3, 4, 9]), np.ones(6)) is None
+    with np.testing.assert_raises(np.linalg.LinAlgError):
+        sla.cho_factor(M[np.ix_([0, 1, 2, 3, 4, 9], [0, 1, 2, 3, 4, 9])])
+    x, _ = f.factor_solve(M, np.array([0, 1, 2, 3, 4, 5]), np.ones(6))
+    assert f.n_grown == 1  # grown from the kept five rows
+    ref = np.linalg.solve(M[:6, :6], np.ones(6))
+    assert np.abs(x - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+def test_changed_key_or_mark_drops_the_cache() -> None:
+    n = 12
+    M = _spd(n, 3)
+    ids = np.arange(n, dtype=np.int64)
+    A = np.arange(8, dtype=np.int64)
+    f = _bound(M, ids)
+    f.factor_solve(M, A, np.ones(8))
+    f.bind(b"other", ids, np.ones(n))
+    f.factor_solve(M, A, np.ones(8))
+    assert f.n_fresh == 2
+    marks = np.ones(n)
+    marks[3] = -1.0
+    f.bind(b"other", ids, marks)
+    f.factor_solve(M, A, np.ones(8))
+    assert f.n_fresh == 3 and f.n_reused == 0
+
+
+def test_dump_and_load_solve_bit_for_bit_alike() -> None:
+    n = 30
+    M = _spd(n, 4)
+    ids = np.arange(n, dtype=np.int64) * 3
+    f = _bound(M, ids)
+    f.factor_solve(M, np.arange(20, dtype=np.int64), np.ones(20))
+    f.bind(b"k", ids, np.ones(n))
+    f.factor_solve(M, np.arange(22, dtype=np.int64), np.ones(22))  # grown
+    g = FaceFactors()
+    g.load(*f.dump())
+    A = np.arange(24, dtype=np.int64)
+    b = np.random.default_rng(5).standard_normal(24)
+    f.bind(b"k", ids, np.ones(n))
+    g.bind(b"k", ids, np.ones(n))
+    xf, _ = f.factor_solve(M, A, b)
+    xg, _ = g.factor_solve(M, A, b)
+    assert g.n_grown == 1 and g.n_fresh == 0
+    assert np.array_equal(xf, xg)
+
+
+def test_lcp_with_kept_faces_matches_the_lcp_without() -> None:
+    rng = np.random.default_rng(6)
+    n = 25
+    M = _spd(n, 7)
+    q = rng.standard_normal(n)
+    ref = solve_stable(M, q)
+    f = _bound(M, np.arange(n, dtype=np.int64))
+    got = solve(M, q, faces=f)
+    assert ref.status == got.status == "ok"
+    assert np.array_equal(ref.active, got.active)
+    assert np.abs(ref.z - got.z).max() <= 1e-12 * max(np.abs(ref.z).max(), 1.0)
