@@ -2,11 +2,13 @@
 
 Runs the first ``--events`` events of a 3D direct-tension specimen twice in one process:
 
-* ``plain``: every increment refined (two solves with the factor) and every LCP face block
-  ``M_AA`` Cholesky-factored afresh (LAPACK ``potrf``, O(q³) per event);
+* ``plain``: every increment refined (two solves with the factor), every LCP face block
+  ``M_AA`` Cholesky-factored afresh (LAPACK ``potrf``, O(q³) per event), and at every
+  refactor of the low-rank reference every known strut's column solved again;
 * ``current``: the refinement skipped where no strut is open (the factored operator is then
-  the true tangent, see ``EventDriver._refined_enough``), and the face factor kept across
-  increments and grown by bordering (``complementarity.FaceFactors``, O(q²) per event).
+  the true tangent, see ``EventDriver._refined_enough``), the face factor kept across
+  increments and grown by bordering (``complementarity.FaceFactors``, O(q²) per event), and
+  ``H`` carried over a refactor by Woodbury (``LowRankTangent._rebase``).
 
 It prints, per variant: events, CPU and wall time, sparse solves, face factorizations
 (fresh / grown / reused), the final load and its relative difference from ``plain``, the
@@ -25,16 +27,18 @@ import time
 
 import partfrac.solvers.complementarity as complementarity
 import partfrac.solvers.events as events
+import partfrac.solvers.tangent as tangent
 from partfrac.results.run import solve
 from partfrac.solvers.events import SolverOptions
 from partfrac.specimens.tension import direct_tension
 
 
 def _run(problem: object, n: int, plain: bool) -> dict[str, float]:
-    skip, grow = events.REFINE_SKIP, complementarity.GROW_MAX
+    skip, grow, rebase = events.REFINE_SKIP, complementarity.GROW_MAX, tangent.REBASE
     if plain:
         events.REFINE_SKIP = 0.0  # refine every increment
         complementarity.GROW_MAX = -1  # every face factored afresh
+        tangent.REBASE = False  # every known column solved again at a refactor
     counts: dict[str, int] = {}
     orig = events.EventDriver.run
 
@@ -52,7 +56,7 @@ def _run(problem: object, n: int, plain: bool) -> dict[str, float]:
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         events.EventDriver.run = orig  # type: ignore[method-assign]
-        events.REFINE_SKIP, complementarity.GROW_MAX = skip, grow
+        events.REFINE_SKIP, complementarity.GROW_MAX, tangent.REBASE = skip, grow, rebase
     s = res.summary()
     return {
         "events": s["n_steps"] - 1,
@@ -62,6 +66,8 @@ def _run(problem: object, n: int, plain: bool) -> dict[str, float]:
         "load": s["final_load"],
         "balance": s["max_energy_balance_error"],
         "softening": float(res.history.table()["n_softening"][-1]),
+        "factorizations": s["n_factorizations"],
+        "status": s["status"],
         **counts,
     }
 
@@ -77,15 +83,16 @@ def main() -> None:
     ref = rows["plain"]
     print(f"3D {args.size} seed {args.seed}, first {args.events} events")
     print(
-        "| variant | events | softening at end | CPU [s] | wall [s] | solves "
-        "| faces fresh / grown / reused | final load [N] | vs plain | max balance error |"
+        "| variant | status | events | softening at end | CPU [s] | wall [s] | factorizations "
+        "| solves | faces fresh / grown / reused | final load [N] | vs plain | max balance error |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows.items():
         rel = abs(r["load"] - ref["load"]) / abs(ref["load"])
         print(
-            f"| {name} | {r['events']} | {r['softening']:.0f} | {r['cpu']:.1f} | {r['wall']:.1f} "
-            f"| {r['solves']} | {r['fresh']} / {r['grown']} / {r['reused']} | {r['load']:.6f} "
+            f"| {name} | {r['status']} | {r['events']} | {r['softening']:.0f} | {r['cpu']:.1f} "
+            f"| {r['wall']:.1f} | {r['factorizations']} | {r['solves']} "
+            f"| {r['fresh']} / {r['grown']} / {r['reused']} | {r['load']:.6f} "
             f"| {rel:.1e} | {r['balance']:.1e} |"
         )
     print(f"CPU time plain / current = {ref['cpu'] / rows['current']['cpu']:.2f}")

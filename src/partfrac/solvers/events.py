@@ -789,6 +789,8 @@ class EventDriver:
                 resume.tangent_batches.tolist(),
                 resume.n_factorizations,
                 resume.n_solves,
+                H=resume.tangent_H if resume.tangent_H.size else None,
+                ref_digest=resume.tangent_digest.tobytes(),
             )
         if resume is not None:  # the LCP face factors of the saved run
             self.faces.load(
@@ -859,6 +861,9 @@ class EventDriver:
             st.s_ref = self.tangent.s_ref.copy()
             st.tangent_members = self.tangent.members.copy()
             st.tangent_batches = np.asarray(self.tangent.batches, dtype=np.int64)
+            st.tangent_digest = np.frombuffer(self.tangent.ref_digest, dtype=np.uint8).copy()
+            if not self.tangent.dense:  # H carried over refactors (see LowRankTangent._rebase)
+                st.tangent_H = self.tangent.H.copy()
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
         self,
@@ -1087,6 +1092,9 @@ class DriverState:
     s_ref: FloatArray | None = None  # low-rank path: the factored reference stiffnesses
     tangent_members: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     tangent_batches: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: low-rank path, solve mode: ``H`` of the known struts and the reference's digest
+    tangent_H: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    tangent_digest: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     # the finite-step driver (partfrac.solvers.steps)
     u_first: float = 0.0  # load-point displacement at the first strength, mm
     step_scale: float = 1.0  # current step size over the nominal one

@@ -54,6 +54,9 @@ GHOST = 1e-12
 RESIDUAL = 1e-9
 #: ``columns="auto"`` keeps no dense columns from this many free DOFs on.
 SOLVE_COLUMNS_MIN_DOF = 6000
+#: Solve mode: carry ``H`` over a refactor by Woodbury (``LowRankTangent._rebase``) instead of
+#: solving for every known strut again (False: the plain path, for benchmarks).
+REBASE = True
 #: Largest dense block (bytes) of one multi-column solve in ``ensure`` (solve mode).
 ENSURE_BLOCK_BYTES = 256 * 2**20
 
@@ -344,22 +347,50 @@ class LowRankTangent:
         self.m = Bf.shape[0]
         self.assembler = Assembler(Bf)
         self.factorizer = Factorizer(method, near_nullspace=near_nullspace)
+        self.n_rebases = 0
         self._refactor(S.copy())
 
-    def _refactor(self, s_ref: FloatArray) -> None:
+    def _new_factor(self, s_ref: FloatArray) -> None:
         #: ``(factor, rhs, K_ref⁻¹ rhs)`` of the last drive (see ``drive_parts``)
         self.drive_memo: tuple[Factor, FloatArray, FloatArray] | None = None
-        #: identifies the reference (and so ``H``) by its content: equal after a resume
-        self.ref_digest = hashlib.blake2b(s_ref.tobytes(), digest_size=16).digest()
+        #: identifies the reference (and so ``H``) by its content and history: equal after a
+        #: resume
+        h = hashlib.blake2b(s_ref.tobytes(), digest_size=16)
+        h.update(getattr(self, "ref_digest", b""))
+        self.ref_digest = h.digest()
         self.s_ref = s_ref
         self.F = self.factorizer.factor(self.assembler.assemble(s_ref))
         self.counters.n_factorizations += 1
+
+    def _refactor(self, s_ref: FloatArray) -> None:
+        self._new_factor(s_ref)
         self.pos = np.full(self.m, -1, dtype=np.int64)
         self.members = np.zeros(0, dtype=np.int64)
         self._cap = 0
         self.batches: list[int] = []  # sizes of the ensure() batches, in order (for resume)
         self._W = np.zeros((self.Bf.shape[1], 0), order="F")
         self._H = np.zeros((0, 0))
+
+    def _rebase(self, s_new: FloatArray, O: IntArray, d_O: FloatArray) -> None:  # noqa: E741
+        """Solve mode: factor the new reference ``s_new = s_ref + d`` on ``O`` and carry ``H``
+        over by Woodbury instead of solving for every known strut again:
+        ``H' = H − H_UO C_O⁻¹ H_OU``, ``C_O = diag(1/d_O) + H_OO``, O(members² · |O|) dense
+        work instead of one solve per known strut (in 3D thousands at a kink at once, each
+        solve ≈ nnz(L)). The carried ``H`` equals the one solved with the new factor to
+        round-off; it is saved in checkpoints (``DriverState.tangent_H``), so a resumed run
+        goes on from the very same numbers."""
+        self.ensure(O)
+        n = self.members.size
+        H = self._H[:n, :n]
+        pO = self.pos[O]
+        C = np.diag(1.0 / d_O) + H[pO][:, pO]
+        HUO = H[:, pO]
+        Hn = H - HUO @ sla.lu_solve(sla.lu_factor(C), HUO.T)
+        Hn = Hn + Hn.T
+        Hn *= 0.5
+        self._H[:n, :n] = Hn
+        self._new_factor(s_new)
+        self.n_rebases += 1
 
     def restore(
         self,
@@ -368,16 +399,29 @@ class LowRankTangent:
         batches: list[int],
         n_factorizations: int,
         n_solves: int,
+        H: FloatArray | None = None,
+        ref_digest: bytes = b"",
     ) -> None:
-        """Rebuild the state of a saved run (resume): the reference factor, then the columns in
-        the batches they were first computed in, so that every later result is bit for bit
-        that of the uninterrupted run (a multi-column solve rounds differently from single
-        columns)."""
-        self._refactor(np.asarray(s_ref, dtype=np.float64).copy())
-        start = 0
-        for size in batches:
-            self.ensure(np.asarray(members[start : start + size], dtype=np.int64))
-            start += size
+        """Rebuild the state of a saved run (resume): the reference factor, then ``H`` (saved,
+        or else the columns solved again in the batches they were first computed in), so that
+        every later result is bit for bit that of the uninterrupted run (a multi-column solve
+        rounds differently from single columns)."""
+        s_ref = np.asarray(s_ref, dtype=np.float64).copy()
+        self._refactor(s_ref)
+        members = np.asarray(members, dtype=np.int64)
+        if H is not None and not self.dense and H.shape == (members.size, members.size):
+            self._grow(members.size)
+            self._H[: members.size, : members.size] = H
+            self.pos[members] = np.arange(members.size)
+            self.members = members.copy()
+            self.batches = list(batches)
+        else:
+            start = 0
+            for size in batches:
+                self.ensure(members[start : start + size])
+                start += size
+        if ref_digest:
+            self.ref_digest = bytes(ref_digest)
         self.counters.n_factorizations = n_factorizations
         self.counters.n_solves = n_solves
 
@@ -469,7 +513,10 @@ class LowRankTangent:
         delta = self.operator_stiffness(k_base) - self.s_ref
         O = np.flatnonzero(delta != 0.0)  # noqa: E741
         if O.size > self.max_rank:
-            self._refactor(self.operator_stiffness(k_base))
+            if self.dense or not REBASE:
+                self._refactor(self.operator_stiffness(k_base))
+            else:
+                self._rebase(self.operator_stiffness(k_base), O, delta[O])
             O = np.zeros(0, dtype=np.int64)  # noqa: E741
         if O.size == 0:
             return _LowRankBase(self, k_base, O, O, None, np.zeros((self.Bf.shape[1], 0)))
