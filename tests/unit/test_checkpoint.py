@@ -175,3 +175,25 @@ def test_a_failed_write_leaves_the_previous_checkpoint(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz"]  # no temp files
     assert read_checkpoint(path).step == 10
     assert os.access(path, os.R_OK)
+
+
+def test_a_checkpoint_without_the_newer_fields_is_read_with_their_defaults(
+    tmp_path: Path, spec_2a: Specimen
+) -> None:
+    """A checkpoint written before a state field existed (e.g. ``face_ap``, ``tangent_H``:
+    fields with a default factory) resumes with the field's default."""
+    good = tmp_path / "good.npz"
+    interrupted(spec_2a, good, at_step=10)
+    with np.load(good, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    for name in ("face_key", "face_ids", "face_marks", "face_ap", "tangent_H", "tangent_digest"):
+        arrays.pop(f"state.{name}", None)
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    ck = read_checkpoint(old, spec_2a.problem)
+    assert ck.state.face_ap.size == 0 and ck.state.tangent_H.size == 0
+    resumed = partfrac.run(spec_2a, resume=ck.state)
+    full = partfrac.run(spec_2a)
+    assert resumed.status == full.status == "completed"
+    # without the saved face factor the first increment factors afresh: round-off only
+    assert abs(resumed.peak_load - full.peak_load) <= 1e-9 * full.peak_load

@@ -348,7 +348,9 @@ def read_checkpoint(path: str | os.PathLike[str], problem: Problem | None = None
                 kwargs[f.name] = np.array(arrays[key])
             elif f.name in scalars:
                 kwargs[f.name] = scalars[f.name]
-            elif f.default is not dataclasses.MISSING:
+            elif (
+                f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+            ):
                 continue  # a field newer than the checkpoint: its default
             else:
                 raise CheckpointError(f"{p}: the driver state field {f.name!r} is missing")
