@@ -54,3 +54,33 @@ def test_the_3d_run_completes_through_the_end_of_its_path(result: partfrac.Resul
         assert u[i] - u[i - 1] <= 1e-3 * u[i - 1]  # a small advance, not a load step
     assert float(np.abs(h.column("energy_balance_error")).max()) <= 1e-10
     assert float(h.column("residual").max()) <= 1e-10
+
+
+def test_a_chatter_jump_that_finds_nothing_leaves_the_path_unchanged(
+    result: partfrac.Result, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where kinks chatter (pieces that move nothing, ``CHATTER_JUMP`` in a row) the driver
+    looks for a jump before it would stop as ``stalled``. With ``CHATTER_JUMP = 1`` it looks
+    at the first empty piece of this run; no lower equilibrium exists there, so the run
+    must go on exactly as without the look (the case that needed it, 3D 1A seed 0 with the
+    carried H, takes minutes: BENCHMARKS.md)."""
+    import partfrac.solvers.events as events
+
+    seen: list[int] = []
+    orig = events.EventDriver._jump
+
+    def spy(self, st, kappa):  # type: ignore[no-untyped-def]
+        seen.append(st.zero_pieces)
+        return orig(self, st, kappa)
+
+    monkeypatch.setattr(events, "CHATTER_JUMP", 1)
+    monkeypatch.setattr(events.EventDriver, "_jump", spy)
+    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
+    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
+    box1 = Box(np.array([96.0, 36.0, 36.0]))
+    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
+    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
+    particles = pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+    again = partfrac.run(direct_tension(particles=particles, dim=3))
+    assert 1 in seen  # the chatter look happened
+    assert np.array_equal(again.P, result.P) and np.array_equal(again.u, result.u)

@@ -13,7 +13,10 @@ is on its soft side; ``y_e > 0`` that it stays on its base side. The increment i
 
 :func:`solve_stable` finds a stable solution by a primal active-set method on
 ``min ½ zᵀ M z + qᵀ z, z ≥ 0`` that keeps ``M_AA`` positive definite; :func:`enumerate_all`
-is the slow, obvious oracle (every subset) for the tests.
+is the slow, obvious oracle (every subset) for the tests. Given a :class:`FaceFactors`, the
+Cholesky factor of the face block is kept across calls and grown by a row per added index
+(O(q²)) instead of factored afresh (O(q³)): in 3D, q is the number of softening struts,
+10³ and more.
 """
 
 from __future__ import annotations

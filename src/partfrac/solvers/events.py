@@ -61,6 +61,9 @@ IntArray = NDArray[np.int64]
 #: Where no strut is open, an increment's refinement is skipped if its residual is below this
 #: share of the forces it sums (see :meth:`EventDriver._refined_enough`).
 REFINE_SKIP = 1e-11
+#: After this many empty pieces in a row (kinks chattering at one point) the driver looks
+#: for a jump (as where no increment exists); after 200 it stops with status ``stalled``.
+CHATTER_JUMP = 50
 
 
 @dataclass(frozen=True)
@@ -911,6 +914,21 @@ class EventDriver:
                 F_start = np.zeros(m)
                 f_drive = np.zeros(self.Bf.shape[1])
                 drive_control = True
+            if (
+                st.zero_pieces == CHATTER_JUMP
+                and drive_control
+                and opt.allow_jumps
+                and opt.allow_snapback
+            ):
+                # kinks chattering at one point (every piece empty): the path may end here
+                # as where no increment exists; look for a jump before calling it a stall
+                jump = self._jump(st, kappa)
+                st.zero_pieces += 1  # tried once per run of empty pieces
+                if jump is not None:
+                    delta, P_strut = self._after_jump(st, *jump)
+                    if on_step is not None:
+                        on_step(st)
+                    continue
             flag, kv = self._kinks(delta, kappa)
             inc = self._increment(
                 delta,

@@ -11,7 +11,9 @@ kink strut on its stiff side) and the kink struts' columns ``Z = K_b⁻¹ B_Kᵀ
   ever mattered (one solve per strut in its life) and ``H = B_U W``, Woodbury gives
   ``K_b⁻¹ = K_ref⁻¹ − W_O C_O⁻¹ W_Oᵀ`` with ``C_O = diag(1/δ_O) + H_OO``, and
   ``G = H_KK − H_KO C_O⁻¹ H_OK``: one sparse solve per event plus small dense algebra. When
-  ``O`` outgrows ``max_rank`` the reference is refactored at the current base tangent.
+  ``O`` outgrows ``max_rank`` the reference is refactored at the current base tangent; in
+  solve mode (below) ``H`` is then carried over by the same Woodbury formula instead of
+  solved again for every known strut (:meth:`LowRankTangent._rebase`).
 
 Column storage. Dense columns (``W`` kept as an n_free × members array, ``Z`` copied out
 per event) cost ``n_free · q`` per use and ``8 n_free · members`` bytes; in 3D, where
