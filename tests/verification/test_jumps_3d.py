@@ -84,3 +84,30 @@ def test_a_chatter_jump_that_finds_nothing_leaves_the_path_unchanged(
     again = partfrac.run(direct_tension(particles=particles, dim=3))
     assert 1 in seen  # the chatter look happened
     assert np.array_equal(again.P, result.P) and np.array_equal(again.u, result.u)
+
+
+def test_the_jump_eigensolve_starts_from_a_fixed_vector(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ARPACK's default start vector comes from a generator that lives in the process, so a
+    jump (and the run after it) depended on the eigensolves done before it in the same
+    process: 3D 1A seed 0 completed alone and stalled after another run (BENCHMARKS.md). The
+    driver passes a fixed ``v0``; every eigensolve of the jump must get the same one."""
+    import scipy.sparse.linalg as spla
+
+    starts: list[np.ndarray] = []
+    orig = spla.eigsh
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        starts.append(np.array(kwargs.get("v0")))
+        return orig(*args, **kwargs)
+
+    monkeypatch.setattr(spla, "eigsh", spy)
+    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
+    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
+    box1 = Box(np.array([96.0, 36.0, 36.0]))
+    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
+    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
+    particles = pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+    partfrac.run(direct_tension(particles=particles, dim=3))
+    assert starts, "the run made no jump"
+    assert all(s.shape == starts[0].shape and np.array_equal(s, starts[0]) for s in starts)
+    assert starts[0].ndim == 1 and np.isfinite(starts[0]).all()

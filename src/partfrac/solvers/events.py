@@ -573,7 +573,11 @@ class EventDriver:
         Kt = (self.BfT @ sp.diags(k) @ self.Bf).tocsc()
         n = Kt.shape[0]
         try:
-            vals, vecs = eigsh(Kt, k=min(3, n - 1), sigma=-abs(float(Kt.diagonal().max())) * 1e-3)
+            # a fixed start vector: ARPACK's own is drawn from a generator that lives in the
+            # process, so without it the jump depended on the eigensolves done before
+            v0 = np.random.default_rng(0).standard_normal(n)
+            sigma = -abs(float(Kt.diagonal().max())) * 1e-3
+            vals, vecs = eigsh(Kt, k=min(3, n - 1), sigma=sigma, v0=v0)
         except Exception:  # noqa: BLE001 - no direction: give up on the jump
             return None
         # perturbation sizes: fractions of the kink struts' elongation at strength
