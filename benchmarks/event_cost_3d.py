@@ -8,7 +8,8 @@ Runs the first ``--events`` events of a 3D direct-tension specimen twice in one 
 * ``current``: the refinement skipped where no strut is open (the factored operator is then
   the true tangent, see ``EventDriver._refined_enough``), the face factor kept across
   increments and grown by bordering (``complementarity.FaceFactors``, O(q²) per event), and
-  ``H`` carried over a refactor by Woodbury (``LowRankTangent._rebase``).
+  ``H`` carried over a refactor by Woodbury (``LowRankTangent._rebase``) only with
+  ``--rebase`` (off by default, see ``partfrac.solvers.tangent.REBASE``).
 
 It prints, per variant: events, CPU and wall time, sparse solves, face factorizations
 (fresh / grown / reused), the final load and its relative difference from ``plain``, the
@@ -77,7 +78,9 @@ def main() -> None:
     ap.add_argument("--size", default="1A", help="3D paper specimen (1A, 2A, 3A)")
     ap.add_argument("--events", type=int, default=1500)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rebase", action="store_true", help="current: carry H over refactors")
     args = ap.parse_args()
+    tangent.REBASE = args.rebase
     problem = direct_tension(args.size, dim=3, seed=args.seed).problem
     rows = {name: _run(problem, args.events, name == "plain") for name in ("plain", "current")}
     ref = rows["plain"]

@@ -27,6 +27,7 @@ TOL = 1e-9
 @pytest.fixture
 def solve_mode(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
+    monkeypatch.setattr(tangent, "REBASE", True)  # off by default (see tangent.REBASE)
 
 
 def _out(name: str, **options: object):  # type: ignore[no-untyped-def]
@@ -38,6 +39,7 @@ def test_rebased_runs_equal_the_columns_solved_again(monkeypatch: pytest.MonkeyP
     # reference: dense columns (2D default), which solves every known column again
     ref = _out("3A", max_rank=4)
     monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
+    monkeypatch.setattr(tangent, "REBASE", True)  # off by default (see tangent.REBASE)
     out = _out("3A", max_rank=4)
     assert ref.status == out.status == "completed"
     assert out.n_factorizations > 10  # it did refactor (rebase) many times

@@ -12,8 +12,9 @@ kink strut on its stiff side) and the kink struts' columns ``Z = K_b⁻¹ B_Kᵀ
   ``K_b⁻¹ = K_ref⁻¹ − W_O C_O⁻¹ W_Oᵀ`` with ``C_O = diag(1/δ_O) + H_OO``, and
   ``G = H_KK − H_KO C_O⁻¹ H_OK``: one sparse solve per event plus small dense algebra. When
   ``O`` outgrows ``max_rank`` the reference is refactored at the current base tangent; in
-  solve mode (below) ``H`` is then carried over by the same Woodbury formula instead of
-  solved again for every known strut (:meth:`LowRankTangent._rebase`).
+  solve mode (below) ``H`` can then be carried over by the same Woodbury formula instead of
+  solved again for every known strut (:meth:`LowRankTangent._rebase`, :data:`REBASE`,
+  off by default).
 
 Column storage. Dense columns (``W`` kept as an n_free × members array, ``Z`` copied out
 per event) cost ``n_free · q`` per use and ``8 n_free · members`` bytes; in 3D, where
@@ -57,8 +58,11 @@ RESIDUAL = 1e-9
 #: ``columns="auto"`` keeps no dense columns from this many free DOFs on.
 SOLVE_COLUMNS_MIN_DOF = 6000
 #: Solve mode: carry ``H`` over a refactor by Woodbury (``LowRankTangent._rebase``) instead of
-#: solving for every known strut again (False: the plain path, for benchmarks).
-REBASE = True
+#: solving for every known strut again. Off by default: exact to round-off and tested, but on
+#: 3D 1A seed 0 the round-off it changes reorders near-simultaneous events late in the
+#: softening, and the run then ends in kinks chattering (status ``stalled`` at 11-12 % of the
+#: peak) where the plain path completes (BENCHMARKS.md, session 4).
+REBASE = False
 #: Largest dense block (bytes) of one multi-column solve in ``ensure`` (solve mode).
 ENSURE_BLOCK_BYTES = 256 * 2**20
 
