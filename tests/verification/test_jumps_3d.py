@@ -27,14 +27,19 @@ from partfrac.geometry.gradation import PAPER_3D_FRACTION_SCALE, paper_area_frac
 from partfrac.specimens import direct_tension
 
 
-@pytest.fixture(scope="module")
-def result() -> partfrac.Result:
+def _prism_800():  # type: ignore[no-untyped-def]
+    """800 spheres of the 1A gradation in a box of the 1A proportions, seed 2."""
     fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
     diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
     box1 = Box(np.array([96.0, 36.0, 36.0]))
     n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
     box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
-    particles = pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+    return pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+
+
+@pytest.fixture(scope="module")
+def result() -> partfrac.Result:
+    particles = _prism_800()
     return partfrac.run(direct_tension(particles=particles, dim=3))
 
 
@@ -75,12 +80,7 @@ def test_a_chatter_jump_that_finds_nothing_leaves_the_path_unchanged(
 
     monkeypatch.setattr(events, "CHATTER_JUMP", 1)
     monkeypatch.setattr(events.EventDriver, "_jump", spy)
-    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
-    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
-    box1 = Box(np.array([96.0, 36.0, 36.0]))
-    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
-    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
-    particles = pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+    particles = _prism_800()
     again = partfrac.run(direct_tension(particles=particles, dim=3))
     assert 1 in seen  # the chatter look happened
     assert np.array_equal(again.P, result.P) and np.array_equal(again.u, result.u)
@@ -101,12 +101,7 @@ def test_the_jump_eigensolve_starts_from_a_fixed_vector(monkeypatch: pytest.Monk
         return orig(*args, **kwargs)
 
     monkeypatch.setattr(spla, "eigsh", spy)
-    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
-    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
-    box1 = Box(np.array([96.0, 36.0, 36.0]))
-    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
-    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
-    particles = pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+    particles = _prism_800()
     partfrac.run(direct_tension(particles=particles, dim=3))
     assert starts, "the run made no jump"
     assert all(s.shape == starts[0].shape and np.array_equal(s, starts[0]) for s in starts)
