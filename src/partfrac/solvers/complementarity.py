@@ -122,7 +122,7 @@ class FaceFactors:
         self.n_reused = 0
 
     def reset(self) -> None:
-        self.key: object = None
+        self.key: bytes | None = None
         self.ids = np.zeros(0, dtype=np.int64)  # strut ids in the factor's order P
         self.marks = np.zeros(0)
         self.ap = np.zeros(0)
@@ -131,7 +131,7 @@ class FaceFactors:
     def dump(self) -> tuple[bytes, NDArray[np.int64], FloatArray, FloatArray]:
         """``(key, ids, marks, packed factor)``: what :meth:`load` needs (copies)."""
         n = self.ids.size
-        key = self.key if isinstance(self.key, bytes) else b""
+        key = self.key or b""
         return key, self.ids.copy(), self.marks.copy(), self.ap[: n * (n + 1) // 2].copy()
 
     def load(self, key: bytes, ids: NDArray[np.int64], marks: FloatArray, ap: FloatArray) -> None:
@@ -222,10 +222,7 @@ class FaceFactors:
             self.marks = self._marks[rows].copy()
         else:
             self.n_reused += 1
-        order = np.argsort(rows)  # rows[order] == A (sorted)
-        pos = np.empty(n, dtype=np.int64)
-        pos[:] = order
-        face = PackedFace(ap, n, pos)
+        face = PackedFace(ap, n, np.argsort(rows))  # rows[pos] == A (sorted)
         return face.solve(b), face
 
 

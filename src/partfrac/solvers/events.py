@@ -31,7 +31,6 @@ forces decreasing to zero, event by event; the work done on it is counted as dis
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -52,7 +51,6 @@ from partfrac.solvers.tangent import (
     DirectTangent,
     LowRankTangent,
     SolveColumns,
-    _LowRankBase,
 )
 
 FloatArray = NDArray[np.float64]
@@ -299,7 +297,7 @@ class EventDriver:
         res: FloatArray,
         mu: float,
         k_t: FloatArray,
-        vf: FloatArray,
+        Bv: FloatArray,
         bc: FloatArray,
         f_drive: FloatArray,
     ) -> bool:
@@ -308,7 +306,8 @@ class EventDriver:
         The factored operator equals the true tangent except for the residual stiffness it
         gives open struts (see :mod:`partfrac.solvers.tangent`). Where no strut is open
         (``exact``: every base stiffness positive, as before the first strut breaks), the
-        residual ``res = μ f − Bᵀ k_t (B v + μ b_c)`` of the increment is round-off; it is
+        residual ``res = μ f − Bᵀ k_t (B v + μ b_c)`` of the increment (``Bv = B v``) is
+        round-off; it is
         then skipped if it is also below :data:`REFINE_SKIP` of the forces it sums,
         ``|Bᵀ| |k_t (B v + μ b_c)| + |μ f|`` at the worst DOF (measured: ≤ 3·10⁻¹⁵ in the 3D
         1A run, ≤ 2.4·10⁻¹³ in the 2D 3A run; the bound only guards against an ill-conditioned
@@ -316,7 +315,7 @@ class EventDriver:
         """
         if not exact:
             return False
-        terms = self.absBfT @ np.abs(k_t * (self.Bf @ vf + mu * bc)) + abs(mu) * np.abs(f_drive)
+        terms = self.absBfT @ np.abs(k_t * (Bv + mu * bc)) + abs(mu) * np.abs(f_drive)
         return bool(np.abs(res).max() <= REFINE_SKIP * float(terms.max(initial=0.0)))
 
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
@@ -425,13 +424,16 @@ class EventDriver:
                 face = chol[1]
             k_t = k_base.copy()
             k_t[kinks[active]] -= c[kinks[active]]
-            res = mu * (f_drive - self.BfT @ (k_t * bc)) - self.BfT @ (k_t * (self.Bf @ vf))
+            Bv = self.Bf @ vf
+            res = mu * (f_drive - self.BfT @ (k_t * bc)) - self.BfT @ (k_t * Bv)
             proto = _Increment(
                 1, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True, 1.0, face
             )
-            if not self._refined_enough(exact, res, mu, k_t, vf, bc, f_drive):
+            if self._refined_enough(exact, res, mu, k_t, Bv, bc, f_drive):
+                r = Bv + mu * bc
+            else:
                 vf = vf + self._solve_tangent(proto, res)
-            r = self.Bf @ vf + mu * bc
+                r = self.Bf @ vf + mu * bc
             side = np.where(r >= 0, 1, -1).astype(np.int8)
             active = np.zeros(law.n_struts, dtype=bool)
             active[kinks] = z > 0
@@ -456,14 +458,8 @@ class EventDriver:
                 return build(inc.lam_rate / rate, z / rate, stable=inc.stable)
             return None
 
-        key = None
-        if isinstance(F, _LowRankBase):  # G between two struts is fixed by these
-            own = F.owner
-            h = hashlib.blake2b(own.ref_digest, digest_size=16)
-            h.update(F.O.tobytes())
-            h.update(own.operator_stiffness(k_base)[F.O].tobytes())
-            key = h.digest()
-        self.faces.bind(key, kinks, sig * c[kinks])
+        # the cached face factor is valid while G between strut ids is (None: no cache)
+        self.faces.bind(getattr(F, "g_key", None), kinks, sig * c[kinks])
         sol = complementarity.solve(M, -sig * r0k, initial=last_soft[kinks], faces=self.faces)
         if sol.status == "ok":
             first = build(1.0, sol.z, chol=sol.chol)

@@ -229,6 +229,9 @@ class _LowRankBase:
     lu: tuple[FloatArray, IntArray] | None
     WO: FloatArray
     counters: Counters = field(repr=False, default_factory=Counters)
+    #: bytes that fix ``G`` between any two strut ids: the reference's digest, ``O`` and the
+    #: changes on it (what ``complementarity.FaceFactors`` keys its cache by)
+    g_key: bytes = b""
 
     def _apply(self, rhs: FloatArray) -> FloatArray:
         own = self.owner
@@ -354,6 +357,7 @@ class LowRankTangent:
         self.assembler = Assembler(Bf)
         self.factorizer = Factorizer(method, near_nullspace=near_nullspace)
         self.n_rebases = 0
+        self.ref_digest = b""  # chained over the references of the run (see _new_factor)
         self._refactor(S.copy())
 
     def _new_factor(self, s_ref: FloatArray) -> None:
@@ -362,7 +366,7 @@ class LowRankTangent:
         #: identifies the reference (and so ``H``) by its content and history: equal after a
         #: resume
         h = hashlib.blake2b(s_ref.tobytes(), digest_size=16)
-        h.update(getattr(self, "ref_digest", b""))
+        h.update(self.ref_digest)
         self.ref_digest = h.digest()
         self.s_ref = s_ref
         self.F = self.factorizer.factor(self.assembler.assemble(s_ref))
@@ -515,20 +519,28 @@ class LowRankTangent:
         against the true tangent, which removes this bias."""
         return np.where(k > 0.0, k, RESIDUAL * self.S)
 
+    def _g_key(self, O: IntArray, d_O: FloatArray) -> bytes:  # noqa: E741
+        h = hashlib.blake2b(self.ref_digest, digest_size=16)
+        h.update(O.tobytes())
+        h.update(d_O.tobytes())
+        return h.digest()
+
     def base(self, k_base: FloatArray) -> BaseSystem:
-        delta = self.operator_stiffness(k_base) - self.s_ref
+        s_op = self.operator_stiffness(k_base)
+        delta = s_op - self.s_ref
         O = np.flatnonzero(delta != 0.0)  # noqa: E741
         if O.size > self.max_rank:
             if self.dense or not REBASE:
-                self._refactor(self.operator_stiffness(k_base))
+                self._refactor(s_op)
             else:
-                self._rebase(self.operator_stiffness(k_base), O, delta[O])
+                self._rebase(s_op, O, delta[O])
             O = np.zeros(0, dtype=np.int64)  # noqa: E741
         if O.size == 0:
-            return _LowRankBase(self, k_base, O, O, None, np.zeros((self.Bf.shape[1], 0)))
+            empty = np.zeros((self.Bf.shape[1], 0))
+            return _LowRankBase(self, k_base, O, O, None, empty, g_key=self._g_key(O, np.zeros(0)))
         self.ensure(O)
         pO = self.pos[O]
         C = np.diag(1.0 / delta[O]) + self.H[np.ix_(pO, pO)]
         lu = sla.lu_factor(C)
         WO = self.W[:, pO] if self.dense else np.zeros((self.Bf.shape[1], 0))
-        return _LowRankBase(self, k_base, O, pO, lu, WO)
+        return _LowRankBase(self, k_base, O, pO, lu, WO, g_key=self._g_key(O, delta[O]))
