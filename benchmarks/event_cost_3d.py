@@ -9,7 +9,12 @@ Runs the first ``--events`` events of a 3D direct-tension specimen twice in one 
   the true tangent, see ``EventDriver._refined_enough``), the face factor kept across
   increments and grown by bordering (``complementarity.FaceFactors``, O(q²) per event), and
   ``H`` carried over a refactor by Woodbury (``LowRankTangent._rebase``) only with
-  ``--rebase`` (off by default, see ``partfrac.solvers.tangent.REBASE``).
+  ``--rebase`` (off by default, see ``partfrac.solvers.tangent.REBASE``), and the kink matrix
+  ``M`` applied from a member-space ``G`` kept across events
+  (``partfrac.solvers.tangent.MEMBER_G``; plain forms the q × q ``G`` and ``M`` per event).
+
+With ``--dense-m`` a third variant, ``dense M``, is ``current`` with the kink matrix formed
+as a q × q array per event (the previous state), to show what the member-space ``G`` saves.
 
 It prints, per variant: events, CPU and wall time, sparse solves, face factorizations
 (fresh / grown / reused), the final load and its relative difference from ``plain``, the
@@ -19,11 +24,14 @@ Run::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py                      # 1A, 1500 events
     OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py --size 2A --events 800
+    OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py --size 2A --events 60 \
+        --resume run2A/checkpoint.npz --dense-m   # late events, thousands of kinks
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 
 import partfrac.solvers.complementarity as complementarity
@@ -34,9 +42,12 @@ from partfrac.solvers.events import SolverOptions
 from partfrac.specimens.tension import direct_tension
 
 
-def _run(problem: object, n: int, plain: bool) -> dict[str, float]:
+def _run(problem: object, n: int, variant: str, resume: object = None) -> dict[str, float]:
     skip, grow, rebase = events.REFINE_SKIP, complementarity.GROW_MAX, tangent.REBASE
-    if plain:
+    member_g = tangent.MEMBER_G
+    if variant in ("plain", "dense M"):
+        tangent.MEMBER_G = False  # the kinks' G and M formed as q × q arrays per event
+    if variant == "plain":
         events.REFINE_SKIP = 0.0  # refine every increment
         complementarity.GROW_MAX = -1  # every face factored afresh
         tangent.REBASE = False  # every known column solved again at a refactor
@@ -52,15 +63,21 @@ def _run(problem: object, n: int, plain: bool) -> dict[str, float]:
 
     events.EventDriver.run = run  # type: ignore[method-assign]
     try:
+        start = 0
+        state = None
+        if resume is not None:
+            state = copy.deepcopy(resume)
+            start = state.history.n_steps - 1  # type: ignore[attr-defined]
         t0, c0 = time.perf_counter(), time.process_time()
-        res = solve(problem, SolverOptions(max_steps=n))  # type: ignore[arg-type]
+        res = solve(problem, SolverOptions(max_steps=start + n), resume=state)  # type: ignore[arg-type]
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         events.EventDriver.run = orig  # type: ignore[method-assign]
         events.REFINE_SKIP, complementarity.GROW_MAX, tangent.REBASE = skip, grow, rebase
+        tangent.MEMBER_G = member_g
     s = res.summary()
     return {
-        "events": s["n_steps"] - 1,
+        "events": s["n_steps"] - 1 - start,
         "cpu": cpu,
         "wall": wall,
         "solves": s["n_solves"],
@@ -79,12 +96,32 @@ def main() -> None:
     ap.add_argument("--events", type=int, default=1500)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rebase", action="store_true", help="current: carry H over refactors")
+    ap.add_argument(
+        "--dense-m",
+        action="store_true",
+        help="also run current with the q × q kink matrix formed per event (MEMBER_G off)",
+    )
+    ap.add_argument(
+        "--resume",
+        default=None,
+        help="a checkpoint of the same specimen (the checkpoint.npz that `partfrac tension "
+        "--dim 3 --specimen 2A` keeps in its output directory): time the next --events "
+        "events from it",
+    )
     args = ap.parse_args()
     tangent.REBASE = args.rebase
     problem = direct_tension(args.size, dim=3, seed=args.seed).problem
-    rows = {name: _run(problem, args.events, name == "plain") for name in ("plain", "current")}
+    state = None
+    where = "first"
+    if args.resume is not None:
+        from partfrac.io.checkpoint import read_checkpoint
+
+        state = read_checkpoint(args.resume, problem).state
+        where = f"from step {state.history.n_steps - 1} ({args.resume}), next"
+    names = ("plain", "dense M", "current") if args.dense_m else ("plain", "current")
+    rows = {name: _run(problem, args.events, name, state) for name in names}
     ref = rows["plain"]
-    print(f"3D {args.size} seed {args.seed}, first {args.events} events")
+    print(f"3D {args.size} seed {args.seed}, {where} {args.events} events")
     print(
         "| variant | status | events | softening at end | CPU [s] | wall [s] | factorizations "
         "| solves | faces fresh / grown / reused | final load [N] | vs plain | max balance error |"
@@ -98,7 +135,8 @@ def main() -> None:
             f"| {r['fresh']} / {r['grown']} / {r['reused']} | {r['load']:.6f} "
             f"| {rel:.1e} | {r['balance']:.1e} |"
         )
-    print(f"CPU time plain / current = {ref['cpu'] / rows['current']['cpu']:.2f}")
+    for name in names[1:]:
+        print(f"CPU time plain / {name} = {ref['cpu'] / rows[name]['cpu']:.2f}")
 
 
 if __name__ == "__main__":

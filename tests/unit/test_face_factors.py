@@ -111,3 +111,69 @@ def test_lcp_with_kept_faces_matches_the_lcp_without() -> None:
     assert ref.status == got.status == "ok"
     assert np.array_equal(ref.active, got.active)
     assert np.abs(ref.z - got.z).max() <= 1e-12 * max(np.abs(ref.z).max(), 1.0)
+
+
+def _graded_spd(n: int, seed: int, cond: float) -> np.ndarray:
+    """A symmetric positive-definite matrix with eigenvalues spread log-evenly over
+    [1, cond] (random eigenvectors)."""
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (Q * np.geomspace(1.0, cond, n)) @ Q.T  # type: ignore[no-any-return]
+
+
+def test_rank1_update_of_a_factor_equals_the_factor_of_the_updated_matrix() -> None:
+    from partfrac.solvers.complementarity import chol_rank1
+
+    rng = np.random.default_rng(7)
+    n = 60
+    for cond in (5.0, 1e6):
+        M = _graded_spd(n, 3, cond)
+        L = np.linalg.cholesky(M)
+        x = rng.standard_normal(n)
+        for alpha in (1.0, 0.3, -0.5 / float(x @ np.linalg.solve(M, x))):
+            Mn = M + alpha * np.outer(x, x)
+            Ln = chol_rank1(L, x, alpha)
+            assert Ln is not None
+            ref = np.linalg.cholesky(Mn)
+            # a backward-stable update: the product reproduces the matrix to ~n ε of its
+            # norm, and the factor itself agrees to ~ε times its condition (the factor of a
+            # matrix of condition c is determined to about c ε)
+            assert np.abs(Ln @ Ln.T - Mn).max() <= 50 * n * 2.2e-16 * np.abs(Mn).max()
+            assert np.abs(Ln - ref).max() <= 10 * cond * 2.2e-16 * np.abs(ref).max()
+            assert np.array_equal(Ln, np.tril(Ln))
+    # a downdate past definiteness is refused
+    M = _graded_spd(n, 4, 10.0)
+    x = rng.standard_normal(n)
+    alpha = -1.01 / float(x @ np.linalg.solve(M, x))  # M + α x xᵀ has one negative eigenvalue
+    assert chol_rank1(np.linalg.cholesky(M), x, alpha) is None
+
+
+def test_a_face_losing_indices_drops_them_from_the_kept_factor(monkeypatch) -> None:  # noqa: ANN001
+    from partfrac.solvers import complementarity
+
+    monkeypatch.setattr(complementarity, "DROP_MIN", 0)  # dropped however small the face
+    n = 50
+    M = _graded_spd(n, 5, 1e3)
+    ids = np.arange(n, dtype=np.int64)
+    f = _bound(M, ids)
+    b = np.random.default_rng(2).standard_normal(n)
+    A = np.arange(40, dtype=np.int64)
+    f.factor_solve(M, A, b[A])
+    # the next increment loses three indices (first, middle, last of the order), gains one
+    f.bind(b"k", ids, np.ones(n))
+    A2 = np.sort(np.concatenate([np.setdiff1d(A, [0, 17, 39]), [45]])).astype(np.int64)
+    x, face = f.factor_solve(M, A2, b[A2])
+    assert f.n_fresh == 1 and f.n_dropped == 3 and f.n_grown == 1
+    ref = sla.solve(M[np.ix_(A2, A2)], b[A2], assume_a="pos")
+    # condition ≤ 1e3: a backward-stable solve is good to ~1e3 · 10 ε
+    assert np.abs(x - ref).max() <= 1e3 * 1e-14 * np.abs(ref).max()
+    assert np.abs(face.solve(b[A2]) - ref).max() <= 1e3 * 1e-14 * np.abs(ref).max()
+    # more than DROP_MAX lost at once: factored afresh
+    f.bind(b"k", ids, np.ones(n))
+    f.factor_solve(M, np.arange(30, 41, dtype=np.int64), b[30:41])
+    assert f.n_fresh == 2
+    # below DROP_MIN rows: factored afresh too
+    monkeypatch.setattr(complementarity, "DROP_MIN", 1000)
+    f.bind(b"k", ids, np.ones(n))
+    f.factor_solve(M, np.arange(31, 41, dtype=np.int64), b[31:41])
+    assert f.n_fresh == 3 and f.n_dropped == 3

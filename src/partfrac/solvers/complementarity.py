@@ -14,9 +14,11 @@ is on its soft side; ``y_e > 0`` that it stays on its base side. The increment i
 :func:`solve_stable` finds a stable solution by a primal active-set method on
 ``min ½ zᵀ M z + qᵀ z, z ≥ 0`` that keeps ``M_AA`` positive definite; :func:`enumerate_all`
 is the slow, obvious oracle (every subset) for the tests. Given a :class:`FaceFactors`, the
-Cholesky factor of the face block is kept across calls and grown by a row per added index
-(O(q²)) instead of factored afresh (O(q³)): in 3D, q is the number of softening struts,
-10³ and more.
+Cholesky factor of the face block is kept across calls, grown by a row per added index and
+shrunk by a rank-1 update of its trailing block per removed one (:func:`chol_rank1`), O(q²)
+instead of O(q³) for a fresh factorization: in 3D, q is the number of softening struts, 10³
+and more. ``M`` may be a dense array or a :class:`KinkMatrix` (applied from a member-space
+``G`` kept by the low-rank tangent, never formed as a q × q array).
 """
 
 from __future__ import annotations
@@ -30,6 +32,95 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+
+
+class StaleKinkMatrix(RuntimeError):
+    """A :class:`KinkMatrix` used after the member-space ``G`` it views was recomputed."""
+
+
+@dataclass(frozen=True)
+class KinkMatrix:
+    """``M = C⁻¹ − Σ G Σ`` of ``q`` kinks, with ``G`` a view of a member-space matrix ``Gm``
+    (the kinks at positions ``p`` of it), applied without forming the q × q block.
+
+    In 3D q is the number of softening struts (thousands); forming ``M`` densely at every
+    event costs a q² gather and fresh q² arrays (measured 0.5 s of 0.8 s per event at
+    q ≈ 6 500 on 3D 2A), while the active-set solver only needs products ``M z``, single
+    columns (to border its face factor) and, rarely, a dense block. ``Gm`` is owned and kept
+    by the low-rank tangent (:meth:`partfrac.solvers.tangent.LowRankTangent.member_G`);
+    ``owner.G_version`` must still be ``version`` when the matrix is used.
+    """
+
+    Gm: FloatArray
+    p: NDArray[np.int64]
+    sig: FloatArray
+    inv_c: FloatArray
+    owner: Any = None
+    version: int = 0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.p.size, self.p.size)
+
+    def _check(self) -> None:
+        if self.owner is not None and self.owner.G_version != self.version:
+            raise StaleKinkMatrix("the kink matrix's G was recomputed since it was made")
+
+    def __matmul__(self, z: FloatArray) -> FloatArray:
+        self._check()
+        full = np.zeros(self.Gm.shape[0])
+        full[self.p] = self.sig * z
+        return self.inv_c * z - self.sig * (self.Gm @ full)[self.p]  # type: ignore[no-any-return]
+
+    def column(self, rows: NDArray[np.int64], j: int) -> FloatArray:
+        """``M[rows, j]`` (from row ``p_j`` of the symmetric ``Gm``: contiguous)."""
+        self._check()
+        out = -(self.sig[rows] * self.sig[j]) * self.Gm[self.p[j], self.p[rows]]
+        out[rows == j] += self.inv_c[j]
+        return out  # type: ignore[no-any-return]
+
+    def entry(self, j: int) -> float:
+        """``M[j, j]``."""
+        self._check()
+        return float(self.inv_c[j] - self.Gm[self.p[j], self.p[j]])
+
+    def block(self, A: NDArray[np.int64]) -> FloatArray:
+        """The dense block ``M[ix_(A, A)]``."""
+        self._check()
+        pA = self.p[A]
+        out = self.Gm[pA][:, pA]
+        out *= -self.sig[A][:, None]
+        out *= self.sig[A][None, :]
+        out.flat[:: A.size + 1] += self.inv_c[A]
+        return out  # type: ignore[no-any-return]
+
+    def dense(self) -> FloatArray:
+        return self.block(np.arange(self.p.size))
+
+
+Matrix = FloatArray | KinkMatrix
+
+
+def block(M: Matrix, A: NDArray[np.int64]) -> FloatArray:
+    """``M[ix_(A, A)]`` as a dense array, for a dense or a :class:`KinkMatrix` ``M``."""
+    if isinstance(M, KinkMatrix):
+        return M.block(A)
+    return M[A][:, A]  # type: ignore[no-any-return]  # = M[ix_(A, A)], faster
+
+
+def dense(M: Matrix) -> FloatArray:
+    """``M`` as a dense array (the rare paths: descent, indirect and gauge searches)."""
+    return M.dense() if isinstance(M, KinkMatrix) else M
+
+
+def _column(M: Matrix, rows: NDArray[np.int64], j: int) -> FloatArray:
+    if isinstance(M, KinkMatrix):
+        return M.column(rows, j)
+    return M[rows, j]  # type: ignore[no-any-return]
+
+
+def _entry(M: Matrix, j: int) -> float:
+    return M.entry(j) if isinstance(M, KinkMatrix) else float(M[j, j])
 
 
 @dataclass(frozen=True)
@@ -72,8 +163,57 @@ def _chol_factor_solve(M: FloatArray, b: FloatArray) -> tuple[FloatArray, Any] |
 
 
 #: A cached face grows by bordering by at most this many indices at a time; a larger change
-#: (or any removal) refactors.
+#: refactors.
 GROW_MAX = 8
+#: A cached face loses at most this many indices at a time by rank-1 updates of its
+#: trailing block (:func:`chol_rank1`); more refactors.
+DROP_MAX = 4
+#: ... and only from this many rows on: below, a fresh ``potrf`` is as fast (measured on
+#: this machine: 10 ms both at 650 rows; 0.28 s against 0.38 s at 3 000, 1.0 against 2.8 s
+#: at 6 500).
+DROP_MIN = 1000
+
+
+def chol_rank1(L: FloatArray, x: FloatArray, alpha: float) -> FloatArray | None:
+    """The lower Cholesky factor of ``L Lᵀ + α x xᵀ``, or None if that is not positive
+    definite (only possible for α < 0).
+
+    The product form ``L' = L L̃``, ``L̃ L̃ᵀ = I + α p pᵀ``, ``L p = x``: ``L̃`` has diagonal
+    ``d_j`` and below it ``p_i β_j``, from the scalar recurrence ``1/α_{j+1} = 1/α_j + p_j²``
+    (a cumulative sum), ``d_j² = α_j / α_{j+1}``, ``β_j = α_j p_j / d_j``; so
+    ``L'[:, j] = d_j L[:, j] + β_j Σ_{i>j} p_i L[:, i]``, suffix sums of the columns of
+    ``L diag(p)``. Vectorised: one triangular solve and a few n² passes, no loop over the
+    rows (O(n²) against O(n³) for a fresh factorization)."""
+    import scipy.linalg as sla
+
+    n = x.size
+    if n == 0:
+        return L.copy()
+    p = sla.solve_triangular(L, x, lower=True, check_finite=False)
+    inv_a = np.empty(n + 1)
+    inv_a[0] = 1.0 / alpha
+    inv_a[1:] = inv_a[0] + np.cumsum(p * p)
+    if alpha < 0 and not np.all(inv_a < 0):
+        return None  # I + α p pᵀ, and so the result, is not positive definite
+    d = np.sqrt(inv_a[1:] / inv_a[:-1])
+    beta = p / (inv_a[:-1] * d)
+    Y = L * p[None, :]
+    S = np.zeros_like(L)
+    S[:, :-1] = np.cumsum(Y[:, :0:-1], axis=1)[:, ::-1]  # S[:, j] = Σ_{i>j} Y[:, i]
+    out = L * d[None, :]
+    out += S * beta[None, :]
+    return out  # type: ignore[no-any-return]
+
+
+def _unpack(ap: FloatArray, n: int) -> FloatArray:
+    """The dense lower factor ``L`` of packed rows (see :class:`PackedFace`)."""
+    L = np.zeros((n, n))
+    L[np.tri(n, dtype=bool)] = ap[: n * (n + 1) // 2]
+    return L
+
+
+def _pack(L: FloatArray) -> FloatArray:
+    return L[np.tri(L.shape[0], dtype=bool)]  # type: ignore[no-any-return]
 
 
 @dataclass
@@ -120,6 +260,7 @@ class FaceFactors:
         self.n_fresh = 0
         self.n_grown = 0
         self.n_reused = 0
+        self.n_dropped = 0  # indices removed from a kept factor
 
     def reset(self) -> None:
         self.key: bytes | None = None
@@ -162,10 +303,10 @@ class FaceFactors:
         self.rows = rows
 
     def _fresh(
-        self, M: FloatArray, A: NDArray[np.int64], b: FloatArray
+        self, M: Matrix, A: NDArray[np.int64], b: FloatArray
     ) -> tuple[FloatArray, Any] | None:
         self.n_fresh += 1
-        out = _chol_factor_solve(M[A][:, A], b)  # = M[ix_(A, A)]
+        out = _chol_factor_solve(block(M, A), b)
         if out is None or self.key is None:
             return out
         U, lower = out[1].c
@@ -179,8 +320,34 @@ class FaceFactors:
         self.rows = A.copy()
         return out
 
+    def _drop(self, lost: NDArray[np.int64]) -> None:
+        """Remove the cached order's positions ``lost`` from the factor: deleting row and
+        column k of ``M_PP`` leaves ``L`` without them except that the trailing block takes
+        the rank-1 update ``L₃₃ L₃₃ᵀ + l₃₂ l₃₂ᵀ`` (positive: always definite)."""
+        assert self.rows is not None
+        n = self.rows.size
+        L = _unpack(self.ap, n)
+        kept = np.ones(n, dtype=bool)
+        kept[lost] = False
+        keep = np.ones(n, dtype=bool)  # over the rows of the shrinking L
+        order = np.sort(lost)[::-1]  # the few lost indices, last first (the rest keep place)
+        for i, k in enumerate(order):
+            T = chol_rank1(L[k + 1 :, k + 1 :], L[k + 1 :, k].copy(), 1.0)
+            assert T is not None  # a positive update
+            L[k + 1 :, k + 1 :] = T
+            keep[k] = False
+            if i + 1 < order.size:  # the next update must not see row and column k
+                L = np.delete(np.delete(L, k, axis=0), k, axis=1)
+                keep = np.delete(keep, k)
+        # a new buffer: faces handed out before (PackedFace) keep solving with theirs
+        self.ap = _pack(L[keep][:, keep])
+        self.rows = self.rows[kept]
+        self.ids = self.ids[kept]
+        self.marks = self.marks[kept]
+        self.n_dropped += int(lost.size)
+
     def factor_solve(
-        self, M: FloatArray, A: NDArray[np.int64], b: FloatArray
+        self, M: Matrix, A: NDArray[np.int64], b: FloatArray
     ) -> tuple[FloatArray, Any] | None:
         """``(M_AA⁻¹ b, face)`` for the sorted face ``A`` of the bound matrix, or None if
         ``M_AA`` is not positive definite."""
@@ -190,8 +357,13 @@ class FaceFactors:
             return self._fresh(M, A, b)
         inA = np.zeros(M.shape[0], dtype=bool)
         inA[A] = True
-        if not inA[self.rows].all():
-            return self._fresh(M, A, b)  # the face lost a cached index
+        lost = np.flatnonzero(~inA[self.rows])
+        if lost.size and (lost.size > DROP_MAX or self.rows.size < DROP_MIN):
+            return self._fresh(M, A, b)
+        if lost.size:  # the face lost cached indices: drop them from the factor
+            self._drop(lost)
+            if self.rows.size == 0:
+                return self._fresh(M, A, b)
         inP = np.zeros(M.shape[0], dtype=bool)
         inP[self.rows] = True
         new = np.flatnonzero(inA & ~inP)
@@ -206,8 +378,8 @@ class FaceFactors:
             self.ap = buf
         ap = self.ap
         for j in new:
-            l = dtpsv(n, ap, M[rows, j], lower=0, trans=1)  # noqa: E741 - L l = m_Pj
-            d2 = float(M[j, j] - l @ l)
+            l = dtpsv(n, ap, _column(M, rows, int(j)), lower=0, trans=1)  # noqa: E741 - L l = m_Pj
+            d2 = _entry(M, int(j)) - float(l @ l)
             if not d2 > 0.0:
                 return None  # M_AA is not positive definite (the cache stays as it was)
             start = n * (n + 1) // 2
@@ -220,22 +392,22 @@ class FaceFactors:
             self.rows = rows
             self.ids = self._ids[rows].copy()
             self.marks = self._marks[rows].copy()
-        else:
+        elif not lost.size:
             self.n_reused += 1
         face = PackedFace(ap, n, np.argsort(rows))  # rows[pos] == A (sorted)
         return face.solve(b), face
 
 
 def _face_solve(
-    M: FloatArray, A: NDArray[np.int64], b: FloatArray, faces: FaceFactors | None
+    M: Matrix, A: NDArray[np.int64], b: FloatArray, faces: FaceFactors | None
 ) -> tuple[FloatArray, Any] | None:
     if faces is not None:
         return faces.factor_solve(M, A, b)
-    return _chol_factor_solve(M[np.ix_(A, A)], b)
+    return _chol_factor_solve(block(M, A), b)
 
 
 def _warm_start(
-    M: FloatArray,
+    M: Matrix,
     q: FloatArray,
     initial: NDArray[np.bool_],
     ztol: float,
@@ -263,7 +435,7 @@ def _warm_start(
 
 
 def solve_stable(
-    M: FloatArray,
+    M: Matrix,
     q: FloatArray,
     *,
     tol: float = 1e-12,
@@ -406,7 +578,7 @@ def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSol
 
 
 def solve(
-    M: FloatArray,
+    M: Matrix,
     q: FloatArray,
     *,
     enumerate_up_to: int = 10,
@@ -421,13 +593,14 @@ def solve(
         sol = solve_stable(M, q, faces=faces)
     if sol.status == "ok":
         return sol
-    sol2 = solve_descent(M, q)
+    Md = dense(M)
+    sol2 = solve_descent(Md, q)
     if sol2.status == "ok" or q.shape[0] > enumerate_up_to:
         return sol2
-    stable = [z for z, st in enumerate_all(M, q) if st]
+    stable = [z for z, st in enumerate_all(Md, q) if st]
     if not stable:
         return sol2
-    best = min(stable, key=lambda z: float(0.5 * z @ M @ z + q @ z))
+    best = min(stable, key=lambda z: float(0.5 * z @ Md @ z + q @ z))
     return LCPSolution(best, best > 0, "ok")
 
 

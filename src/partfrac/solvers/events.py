@@ -201,7 +201,7 @@ class _Increment:
     active: NDArray[np.bool_]
     Z: ColumnOperator
     sig: FloatArray
-    M: FloatArray
+    M: complementarity.Matrix
     stable: bool = True
     lam_rate: float = 1.0  # load-point displacement per unit parameter
     #: Cholesky factor of ``M_AA`` for this increment's active kinks (from the LCP: a
@@ -330,7 +330,8 @@ class EventDriver:
             if inc.chol is not None:  # the LCP's factor of this very face
                 y = inc.chol.solve(b)
             else:
-                y = np.asarray(np.linalg.solve(inc.M[np.ix_(act, act)], b), dtype=np.float64)
+                MAA = complementarity.block(inc.M, np.flatnonzero(act))
+                y = np.asarray(np.linalg.solve(MAA, b), dtype=np.float64)
             w = np.zeros(act.size)
             w[act] = sA * y
             return w
@@ -374,7 +375,20 @@ class EventDriver:
         bc = self.bc if drive_control else np.zeros_like(self.bc)
         # unrefined: the increment built from it is refined against the true tangent
         rhs0 = f_drive - self.BfT @ (k_base * bc)
-        Z, G = F.kink_columns(kinks)
+        sig = soft_side[kinks].astype(np.float64)
+        system = getattr(F, "kink_system", None)  # the low-rank base's, solve mode
+        kink_sys = system(kinks, sig, c[kinks]) if system is not None else None
+        M: complementarity.Matrix
+        if kink_sys is not None:
+            Z, M = kink_sys  # M applied from the member-space G (no q × q array)
+        else:
+            Z, G = F.kink_columns(kinks)
+            # M = C⁻¹ − Σ G Σ, built in place in G (a fresh array): the same values as
+            # np.diag(1/c) − np.outer(σ, σ) G, in one pass
+            M = G
+            M *= -sig[:, None]
+            M *= sig[None, :]
+            M.flat[:: kinks.size + 1] += 1.0 / c[kinks]
         # The response to the drive with every kink on its stiff side, v0 = K_b⁻¹ rhs0. With
         # kink columns applied through the factor, only its kink elongations are needed
         # before the LCP (from K_ref⁻¹ rhs0 and H: one solve), and v0 itself is folded into
@@ -397,14 +411,6 @@ class EventDriver:
 
             def v0_full() -> FloatArray:
                 return v0
-
-        sig = soft_side[kinks].astype(np.float64)
-        # M = C⁻¹ − Σ G Σ, built in place in G (a fresh array): the same values as
-        # np.diag(1/c) − np.outer(σ, σ) G, in one pass
-        M = G
-        M *= -sig[:, None]
-        M *= sig[None, :]
-        M.flat[:: kinks.size + 1] += 1.0 / c[kinks]
 
         def build(
             mu: float,
@@ -475,7 +481,7 @@ class EventDriver:
             # Follow the path under indirect control of the kink struts' opening.
             soft_branch = np.where(soft_side > 0, br_p, br_m)[kinks]
             path = complementarity.solve_indirect(
-                M,
+                complementarity.dense(M),
                 sig * r0k,
                 prev_active[kinks],
                 starts=[sol.active],
@@ -498,7 +504,7 @@ class EventDriver:
         a = float(hq @ v0_full() + (gauge @ self.problem.g if drive_control else 0.0))
         w = Z.tdot(hq) if kinks.size else np.zeros(0)
         gs = complementarity.solve_gauge(
-            M,
+            complementarity.dense(M),
             sig * r0k,
             sig * w,
             a,
@@ -794,6 +800,9 @@ class EventDriver:
                 resume.n_solves,
                 H=resume.tangent_H if resume.tangent_H.size else None,
                 ref_digest=resume.tangent_digest.tobytes(),
+                G=resume.tangent_G if resume.tangent_G.size else None,
+                G_key=resume.tangent_G_key.tobytes(),
+                G_base=(resume.tangent_G_O, resume.tangent_G_d),
             )
         if resume is not None:  # the LCP face factors of the saved run
             self.faces.load(
@@ -867,6 +876,10 @@ class EventDriver:
             st.tangent_digest = np.frombuffer(self.tangent.ref_digest, dtype=np.uint8).copy()
             if not self.tangent.dense:  # H carried over refactors (see LowRankTangent._rebase)
                 st.tangent_H = self.tangent.H.copy()
+                st.tangent_G = self.tangent.G.copy()  # and the member-space G (member_G)
+                key = self.tangent.G_key or b""
+                st.tangent_G_key = np.frombuffer(key, dtype=np.uint8).copy()
+                st.tangent_G_O, st.tangent_G_d = self.tangent.G_base
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
         self,
@@ -1113,6 +1126,11 @@ class DriverState:
     #: low-rank path, solve mode: ``H`` of the known struts and the reference's digest
     tangent_H: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     tangent_digest: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    #: and the member-space G of the kink matrix with the key it holds for (member_G)
+    tangent_G: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    tangent_G_key: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    tangent_G_O: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    tangent_G_d: FloatArray = field(default_factory=lambda: np.zeros(0))
     # the finite-step driver (partfrac.solvers.steps)
     u_first: float = 0.0  # load-point displacement at the first strength, mm
     step_scale: float = 1.0  # current step size over the nominal one

@@ -29,6 +29,17 @@ instead of ``n q``. ``columns="auto"`` uses it from :data:`SOLVE_COLUMNS_MIN_DOF
 on (all 3D specimens; the 2D paper specimens keep the dense columns and their results bit
 for bit).
 
+The kink block in solve mode. The driver's LCP matrix ``M = C⁻¹ − Σ G_KK Σ`` needs ``G`` on
+the kinks, thousands of softening struts in 3D. Instead of forming the q × q ``G_KK`` (and
+``M``) per event, :meth:`LowRankTangent.member_G` keeps ``G = B_U K_b⁻¹ B_Uᵀ`` over every
+known strut across events, keyed by the base: under an unchanged base only the rows of newly
+known struts are computed; a base changed on a few struts (a strut breaks) is followed by
+Sherman-Morrison terms, one members² pass each; only a larger change recomputes it
+(members² · |O|). ``M`` is then applied from it
+(:class:`~partfrac.solvers.complementarity.KinkMatrix`), or gathered dense where the kinks
+are few. At a refactor with :data:`REBASE` the member-space ``G`` of the new reference *is*
+its ``H``.
+
 A particle left with only open struts would make the base tangent singular. The direct path
 adds a tiny ghost stiffness (1e-12 of the elastic diagonal) to the factored matrix; the
 low-rank path gives open struts a residual stiffness (1e-9 S) in its operator. Both refine
@@ -48,6 +59,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.complementarity import KinkMatrix
 from partfrac.solvers.linear import Factor, Factorizer
 
 FloatArray = NDArray[np.float64]
@@ -63,6 +75,18 @@ SOLVE_COLUMNS_MIN_DOF = 6000
 #: softening, and the run then ends in kinks chattering (status ``stalled`` at 11-12 % of the
 #: peak) where the plain path completes (BENCHMARKS.md, session 4).
 REBASE = False
+#: Solve mode: the driver's kink matrix ``M`` viewed from a member-space ``G`` kept across
+#: events (``_LowRankBase.kink_system``) instead of a q × q ``G`` formed per event
+#: (``kink_columns``). A switch for the benchmark's plain variant.
+MEMBER_G = True
+#: Solve mode: up to this many kinks the kink matrix is gathered dense from the member-space
+#: ``G`` (see ``_LowRankBase.kink_system``).
+DENSE_KINKS = 512
+#: A change of the base on at most this many struts updates the member-space ``G`` by
+#: rank-1 terms (one members² pass each) instead of recomputing it (members² · |O|).
+RANK1_MAX = 4
+#: Row blocks of a rank-1 update of ``G`` (bytes of the temporary).
+RANK1_BLOCK_BYTES = 32 * 2**20
 #: Largest dense block (bytes) of one multi-column solve in ``ensure`` (solve mode).
 ENSURE_BLOCK_BYTES = 256 * 2**20
 
@@ -232,6 +256,8 @@ class _LowRankBase:
     #: bytes that fix ``G`` between any two strut ids: the reference's digest, ``O`` and the
     #: changes on it (what ``complementarity.FaceFactors`` keys its cache by)
     g_key: bytes = b""
+    #: the changes ``δ_O`` of the operator stiffness from the reference on ``O``, N/mm
+    d_O: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     def _apply(self, rhs: FloatArray) -> FloatArray:
         own = self.owner
@@ -312,6 +338,33 @@ class _LowRankBase:
             Z = SolveColumns(own, own.Bf[kinks], own.Bf[self.O], X)
         return Z, G
 
+    def kink_system(
+        self, kinks: IntArray, sig: FloatArray, c: FloatArray
+    ) -> tuple[SolveColumns, KinkMatrix | FloatArray] | None:
+        """Solve mode: the kink columns and ``M = diag(1/c) − Σ G Σ`` as a
+        :class:`~partfrac.solvers.complementarity.KinkMatrix` on the member-space ``G`` that
+        the tangent keeps (:meth:`LowRankTangent.member_G`): no q × q array per event. Where
+        the kinks are few against the known struts (at most :data:`DENSE_KINKS`, or at most
+        half of them: late in the softening, when most known struts have unloaded), a
+        product with the member-space ``G`` costs more than gathering the q × q block once,
+        and ``M`` is returned dense (the same entries). None in dense mode (the 2D paper
+        specimens keep the per-event ``M`` and their results bit for bit)."""
+        own = self.owner
+        if own.dense or not MEMBER_G:
+            return None
+        own.ensure(kinks)
+        Gm = own.member_G(self)
+        pk = own.pos[kinks]
+        if self.lu is None:
+            X = np.zeros((0, kinks.size))
+        else:
+            X = sla.lu_solve(self.lu, own.H[self.pos_O][:, pk])
+        Z = SolveColumns(own, own.Bf[kinks], own.Bf[self.O], X)
+        M = KinkMatrix(Gm, pk, sig, 1.0 / c, owner=own, version=own.G_version)
+        if kinks.size <= DENSE_KINKS or 2 * kinks.size <= Gm.shape[0]:
+            return Z, M.dense()
+        return Z, M
+
 
 class LowRankTangent:
     """One factor of a reference tangent, reused through low-rank (Woodbury) changes.
@@ -358,6 +411,8 @@ class LowRankTangent:
         self.factorizer = Factorizer(method, near_nullspace=near_nullspace)
         self.n_rebases = 0
         self.ref_digest = b""  # chained over the references of the run (see _new_factor)
+        #: bumped whenever the member-space G changes values (see member_G)
+        self.G_version = 0
         self._refactor(S.copy())
 
     def _new_factor(self, s_ref: FloatArray) -> None:
@@ -380,6 +435,15 @@ class LowRankTangent:
         self.batches: list[int] = []  # sizes of the ensure() batches, in order (for resume)
         self._W = np.zeros((self.Bf.shape[1], 0), order="F")
         self._H = np.zeros((0, 0))
+        self._G = np.zeros((0, 0))
+        self.G_key: bytes | None = None  # the g_key the member-space G holds for
+        self._G_n = 0  # members whose rows of G are computed
+        #: the changed struts and their changes that G holds for (for rank-1 updates)
+        self._G_O = np.zeros(0, dtype=np.int64)
+        self._G_d = np.zeros(0)
+        self._G_ref = b""  # the reference's digest G was computed with
+        self.n_G_full = 0  # full recomputations of G
+        self.n_G_rank1 = 0  # rank-1 updates of G
 
     def _rebase(self, s_new: FloatArray, O: IntArray, d_O: FloatArray) -> None:  # noqa: E741
         """Solve mode: factor the new reference ``s_new = s_ref + d`` on ``O`` and carry ``H``
@@ -391,14 +455,22 @@ class LowRankTangent:
         goes on from the very same numbers."""
         self.ensure(O)
         n = self.members.size
-        H = self._H[:n, :n]
-        pO = self.pos[O]
-        C = np.diag(1.0 / d_O) + H[pO][:, pO]
-        HUO = H[:, pO]
-        Hn = H - HUO @ sla.lu_solve(sla.lu_factor(C), HUO.T)
-        Hn = Hn + Hn.T
-        Hn *= 0.5
-        self._H[:n, :n] = Hn
+        changes = self._changes(O, d_O)
+        if changes is not None and self._G_n == n and changes[0].size <= RANK1_MAX:
+            # the member-space G of the driver is B_U K_b⁻¹ B_Uᵀ of a base a few rank-1 terms
+            # away from the new reference: brought there, it is the new H (no product)
+            self._rank1(*changes)
+            self._H, self._G = self._G, self._H
+        else:
+            H = self._H[:n, :n]
+            pO = self.pos[O]
+            C = np.diag(1.0 / d_O) + H[pO][:, pO]
+            HUO = H[:, pO]
+            Hn = H - HUO @ sla.lu_solve(sla.lu_factor(C), HUO.T)
+            Hn = Hn + Hn.T
+            Hn *= 0.5
+            self._H[:n, :n] = Hn
+        self.G_key, self._G_n = None, 0  # G is recomputed for the new reference
         self._new_factor(s_new)
         self.n_rebases += 1
 
@@ -411,6 +483,9 @@ class LowRankTangent:
         n_solves: int,
         H: FloatArray | None = None,
         ref_digest: bytes = b"",
+        G: FloatArray | None = None,
+        G_key: bytes = b"",
+        G_base: tuple[IntArray, FloatArray] | None = None,
     ) -> None:
         """Rebuild the state of a saved run (resume): the reference factor, then ``H`` (saved,
         or else the columns solved again in the batches they were first computed in), so that
@@ -432,6 +507,14 @@ class LowRankTangent:
                 start += size
         if ref_digest:
             self.ref_digest = bytes(ref_digest)
+        if G is not None and G_key and not self.dense and G.shape[0] <= self.members.size:
+            g = G.shape[0]
+            self._G[:g, :g] = G
+            self._G_n, self.G_key, self._G_ref = g, bytes(G_key), self.ref_digest
+            if G_base is not None:
+                self._G_O = np.asarray(G_base[0], dtype=np.int64).copy()
+                self._G_d = np.asarray(G_base[1], dtype=np.float64).copy()
+            self.G_version += 1
         self.counters.n_factorizations = n_factorizations
         self.counters.n_solves = n_solves
 
@@ -461,6 +544,11 @@ class LowRankTangent:
             W[:, :n] = self._W[:, :n]
         H = np.zeros((cap, cap))
         H[:n, :n] = self._H[:n, :n]
+        if not self.dense:  # the member-space G of solve mode (see member_G)
+            G = np.zeros((cap, cap))
+            g = self._G_n
+            G[:g, :g] = self._G[:g, :g]
+            self._G = G
         self._W, self._H, self._cap = W, H, cap
 
     def ensure(self, struts: IntArray) -> None:
@@ -513,6 +601,88 @@ class LowRankTangent:
         self.members = U
         self.batches.append(int(new.size))
 
+    @property
+    def G(self) -> FloatArray:
+        """The member-space ``G`` last computed by :meth:`member_G` (a view)."""
+        return self._G[: self._G_n, : self._G_n]
+
+    @property
+    def G_base(self) -> tuple[IntArray, FloatArray]:
+        """``(O, δ_O)`` of the base the member-space ``G`` holds for (copies)."""
+        return self._G_O.copy(), self._G_d.copy()
+
+    def member_G(self, base: _LowRankBase) -> FloatArray:
+        """``G = B_U K_b⁻¹ B_Uᵀ`` of the base ``base`` over every known strut (solve mode), a
+        view kept across events: ``G = H − H_UO C_O⁻¹ H_OU``, recomputed in full (one
+        members² · |O| product) only when ``base.g_key`` changes (a new reference, or a change
+        on ``O``); under the same key only the rows of struts that became known since are
+        computed. The kink block ``G_KK`` the driver needs is then a view of it: no q × q
+        gather per event. Exactly symmetric. Saved in checkpoints (``DriverState.tangent_G``)
+        with its key: its rows are computed in groups that depend on the run's history, and a
+        resumed run must see the very same numbers."""
+        n = self.members.size
+        if self.G_key == base.g_key and self._G_n == n:
+            return self.G
+        H = self.H
+        pO = base.pos_O
+        changes = self._changes(base.O, base.d_O) if self.G_key != base.g_key else None
+        if changes is not None and self._G_n == n and changes[0].size <= RANK1_MAX:
+            self._rank1(*changes)
+        elif self.G_key != base.g_key or self._G_n > n:
+            self.n_G_full += 1
+            if base.lu is None:
+                G = H.copy()
+            else:
+                HUO = H[:, pO]
+                G = H - HUO @ sla.lu_solve(base.lu, HUO.T)
+                G += G.T
+                G *= 0.5
+            self._G[:n, :n] = G
+        else:  # the same base: rows for the struts known since
+            g = self._G_n
+            R = H[g:n].copy()  # (new, n)
+            if base.lu is not None:
+                R -= H[g:n][:, pO] @ sla.lu_solve(base.lu, H[pO])
+            Rn = R[:, g:n]
+            R[:, g:n] = 0.5 * (Rn + Rn.T)
+            self._G[g:n, :n] = R
+            self._G[:g, g:n] = R[:, :g].T
+        self.G_key, self._G_ref = base.g_key, self.ref_digest
+        self._G_O, self._G_d = base.O.copy(), base.d_O.copy()
+        self._G_n = n
+        self.G_version += 1
+        return self.G
+
+    def _changes(self, O: IntArray, d_O: FloatArray) -> tuple[IntArray, FloatArray] | None:  # noqa: E741
+        """The struts whose operator stiffness differs between the base that ``G`` holds for
+        and the base ``s_ref + δ`` with ``δ = d_O`` on ``O`` (same reference), with the
+        differences, N/mm; None if ``G`` holds for no base of the current reference."""
+        if self.G_key is None or self._G_ref != self.ref_digest:
+            return None
+        ids = np.union1d(self._G_O, O)
+        old = np.zeros(ids.size)
+        new = np.zeros(ids.size)
+        old[np.searchsorted(ids, self._G_O)] = self._G_d
+        new[np.searchsorted(ids, O)] = d_O
+        diff = new - old
+        keep = diff != 0.0
+        return ids[keep], diff[keep]
+
+    def _rank1(self, struts: IntArray, diff: FloatArray) -> None:
+        """``G`` of the base changed by ``diff`` on ``struts`` (all known), one
+        Sherman-Morrison update each: ``G ← G − g gᵀ / (1/Δ + g_e)``, ``g = G e`` (the
+        members² pass of one break instead of a full members² · |O| recomputation). Exactly
+        symmetric (``g_i g_j`` and ``g_j g_i`` round alike)."""
+        n = self._G_n
+        G = self._G[:n, :n]
+        rows = max(1, int(RANK1_BLOCK_BYTES // (8 * max(n, 1))))
+        for e, d in zip(self.pos[struts], diff, strict=True):
+            g = G[e].copy()
+            gamma = 1.0 / d + g[e]
+            for r0 in range(0, n, rows):  # in row blocks: no members² temporary
+                G[r0 : r0 + rows] -= np.multiply.outer(g[r0 : r0 + rows], g) / gamma
+            self.n_G_rank1 += 1
+
     def operator_stiffness(self, k: FloatArray) -> FloatArray:
         """Strut stiffnesses of the factored operator: zero (open) ones replaced by a residual
         ``RESIDUAL · S``, so a particle left with only open struts stays held; solves are refined
@@ -537,10 +707,14 @@ class LowRankTangent:
             O = np.zeros(0, dtype=np.int64)  # noqa: E741
         if O.size == 0:
             empty = np.zeros((self.Bf.shape[1], 0))
-            return _LowRankBase(self, k_base, O, O, None, empty, g_key=self._g_key(O, np.zeros(0)))
+            return _LowRankBase(
+                self, k_base, O, O, None, empty, g_key=self._g_key(O, np.zeros(0)), d_O=np.zeros(0)
+            )
         self.ensure(O)
         pO = self.pos[O]
         C = np.diag(1.0 / delta[O]) + self.H[np.ix_(pO, pO)]
         lu = sla.lu_factor(C)
         WO = self.W[:, pO] if self.dense else np.zeros((self.Bf.shape[1], 0))
-        return _LowRankBase(self, k_base, O, pO, lu, WO, g_key=self._g_key(O, delta[O]))
+        return _LowRankBase(
+            self, k_base, O, pO, lu, WO, g_key=self._g_key(O, delta[O]), d_O=delta[O]
+        )
