@@ -323,24 +323,24 @@ class FaceFactors:
     def _drop(self, lost: NDArray[np.int64]) -> None:
         """Remove the cached order's positions ``lost`` from the factor: deleting row and
         column k of ``M_PP`` leaves ``L`` without them except that the trailing block takes
-        the rank-1 update ``L₃₃ L₃₃ᵀ + l₃₂ l₃₂ᵀ`` (positive: always definite)."""
+        the rank-1 update ``L₃₃ L₃₃ᵀ + l₃₂ l₃₂ᵀ`` (positive: always definite). Only the packed
+        rows after k are touched (they are one contiguous segment)."""
         assert self.rows is not None
-        n = self.rows.size
-        L = _unpack(self.ap, n)
-        kept = np.ones(n, dtype=bool)
+        kept = np.ones(self.rows.size, dtype=bool)
         kept[lost] = False
-        keep = np.ones(n, dtype=bool)  # over the rows of the shrinking L
-        order = np.sort(lost)[::-1]  # the few lost indices, last first (the rest keep place)
-        for i, k in enumerate(order):
-            T = chol_rank1(L[k + 1 :, k + 1 :], L[k + 1 :, k].copy(), 1.0)
+        ap, n = self.ap, self.rows.size
+        for k in np.sort(lost)[::-1]:  # the few lost indices, last first (the rest keep place)
+            start, end = k * (k + 1) // 2, n * (n + 1) // 2
+            m = n - k - 1
+            R = np.zeros((m, n))  # rows k+1 … n-1 of L
+            R[np.tri(n, dtype=bool)[k + 1 :]] = ap[start + k + 1 : end]
+            T = chol_rank1(R[:, k + 1 :], R[:, k].copy(), 1.0)
             assert T is not None  # a positive update
-            L[k + 1 :, k + 1 :] = T
-            keep[k] = False
-            if i + 1 < order.size:  # the next update must not see row and column k
-                L = np.delete(np.delete(L, k, axis=0), k, axis=1)
-                keep = np.delete(keep, k)
-        # a new buffer: faces handed out before (PackedFace) keep solving with theirs
-        self.ap = _pack(L[keep][:, keep])
+            R[:, k:-1] = T  # the trailing columns move one left over column k
+            # a new buffer: faces handed out before (PackedFace) keep solving with theirs
+            ap = np.concatenate([ap[:start], R[:, :-1][np.tri(n - 1, dtype=bool)[k:]]])
+            n -= 1
+        self.ap = ap
         self.rows = self.rows[kept]
         self.ids = self.ids[kept]
         self.marks = self.marks[kept]
