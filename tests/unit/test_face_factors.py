@@ -177,3 +177,46 @@ def test_a_face_losing_indices_drops_them_from_the_kept_factor(monkeypatch) -> N
     f.bind(b"k", ids, np.ones(n))
     f.factor_solve(M, np.arange(31, 41, dtype=np.int64), b[31:41])
     assert f.n_fresh == 3 and f.n_dropped == 3
+
+
+def test_a_kept_factor_follows_rank1_changes_of_g(monkeypatch) -> None:  # noqa: ANN001
+    """A strut breaks: G ← G − g gᵀ/γ under a new key; the factor kept for the face, updated
+    by rank-1 terms, solves like a fresh factor of the new face block."""
+    from partfrac.solvers import complementarity
+    from partfrac.solvers.complementarity import GUpdate
+
+    monkeypatch.setattr(complementarity, "DROP_MIN", 0)
+    rng = np.random.default_rng(11)
+    n = 40
+    G = _graded_spd(n, 6, 50.0) * 1e-3  # compliances
+    sig = rng.choice([-1.0, 1.0], n)
+    c = np.full(n, 10.0)  # 1/c = 0.1 > λ_max(G) = 0.05: M positive definite
+
+    def M_of(G: np.ndarray) -> np.ndarray:
+        return np.diag(1.0 / c) - np.outer(sig, sig) * G  # type: ignore[no-any-return]
+
+    ids = np.arange(n, dtype=np.int64)
+    pos = np.arange(n, dtype=np.int64)
+    f = FaceFactors()
+    f.bind(b"a", ids, sig * c)
+    A = np.arange(0, n, 2, dtype=np.int64)
+    b = rng.standard_normal(n)
+    f.factor_solve(M_of(G), A, b[A])
+    for kind in ("break", "stiffening"):
+        g = G[3].copy()
+        # a break makes G larger and M smaller (γ < 0: a downdate, kept definite here by
+        # |g|²/|γ| = λ_min/4); a stiffening the other way (γ > 0: an update)
+        lam = float(np.linalg.eigvalsh(M_of(G)[np.ix_(A, A)])[0])
+        gamma = -4.0 * float(g @ g) / lam if kind == "break" else 0.5
+        G = G - np.outer(g, g) / gamma
+        key = f.key + b"+"
+        f.bind(key, ids, sig * c, GUpdate(f.key, [(g, gamma)], pos))
+        x, _ = f.factor_solve(M_of(G), A, b[A])
+        ref = sla.solve(M_of(G)[np.ix_(A, A)], b[A], assume_a="pos")
+        # condition ≲ 10³: good to ~10³ · 10 ε
+        assert np.abs(x - ref).max() <= 1e3 * 1e-14 * np.abs(ref).max()
+    assert f.n_updated == 2 and f.n_fresh == 1
+    # an update from another key than the cached one does not apply: factored afresh
+    f.bind(b"z", ids, sig * c, GUpdate(b"other", [(G[0].copy(), 1.0)], pos))
+    f.factor_solve(M_of(G), A, b[A])
+    assert f.n_fresh == 2

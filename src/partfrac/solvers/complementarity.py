@@ -236,6 +236,17 @@ class PackedFace:
         return x[self.pos]  # type: ignore[no-any-return]
 
 
+@dataclass(frozen=True)
+class GUpdate:
+    """How ``G`` changed since the key ``key_from``: ``G ← G − g gᵀ/γ`` for each
+    ``(g, γ)`` of ``terms`` in turn, ``g`` over the low-rank tangent's known struts (strut
+    id ``e`` at position ``pos[e]``)."""
+
+    key_from: bytes | None
+    terms: list[tuple[FloatArray, float]]
+    pos: NDArray[np.int64]
+
+
 class FaceFactors:
     """The Cholesky factor of the last face block of an LCP, kept across the increments of a
     run and grown by bordering when the face gains an index.
@@ -261,6 +272,7 @@ class FaceFactors:
         self.n_grown = 0
         self.n_reused = 0
         self.n_dropped = 0  # indices removed from a kept factor
+        self.n_updated = 0  # factors carried over a change of G by rank-1 terms
 
     def reset(self) -> None:
         self.key: bytes | None = None
@@ -286,11 +298,19 @@ class FaceFactors:
         self.marks = np.asarray(marks, dtype=np.float64).copy()
         self.ap = np.asarray(ap, dtype=np.float64).copy()
 
-    def bind(self, key: bytes | None, ids: NDArray[np.int64], marks: FloatArray) -> None:
+    def bind(
+        self,
+        key: bytes | None,
+        ids: NDArray[np.int64],
+        marks: FloatArray,
+        update: GUpdate | None = None,
+    ) -> None:
         """Start an increment whose matrix has rows for the struts ``ids`` (sorted) with
-        ``marks``; keep the cached factor if it is still valid for them."""
+        ``marks``; keep the cached factor if it is still valid for them, or can be made so
+        by ``update`` (``G`` changed by rank-1 terms since the cached key, see
+        :class:`GUpdate`)."""
         self._ids, self._marks = ids, marks
-        if key is None or key != self.key or self.ids.size == 0:
+        if key is None or self.ids.size == 0:
             self.reset()
             self.key = key
             return
@@ -300,7 +320,33 @@ class FaceFactors:
             self.reset()
             self.key = key
             return
+        if key != self.key and not self._update(key, update):
+            self.reset()
+            self.key = key
+            return
         self.rows = rows
+
+    def _update(self, key: bytes, update: GUpdate | None) -> bool:
+        """Follow a change of ``G`` by rank-1 terms, ``G' = G − Σ g gᵀ/γ``: the face block
+        becomes ``M'_PP = M_PP + Σ (σ_P g_P)(σ_P g_P)ᵀ/γ`` (``σ`` the signs of the marks),
+        one :func:`chol_rank1` of the factor per term (O(q²) instead of O(q³)). False where
+        it does not apply (another starting key, a face below :data:`DROP_MIN` rows) or the
+        updated block is not positive definite."""
+        if update is None or update.key_from != self.key or self.ids.size < DROP_MIN:
+            return False
+        n = self.ids.size
+        L = _unpack(self.ap, n)
+        sig = np.sign(self.marks)
+        p = update.pos[self.ids]
+        for g, gamma in update.terms:
+            out = chol_rank1(L, sig * g[p], 1.0 / gamma)
+            if out is None:
+                return False
+            L = out
+        self.ap = _pack(L)  # a new buffer (see _drop)
+        self.key = key
+        self.n_updated += 1
+        return True
 
     def _fresh(
         self, M: Matrix, A: NDArray[np.int64], b: FloatArray

@@ -465,7 +465,12 @@ class EventDriver:
             return None
 
         # the cached face factor is valid while G between strut ids is (None: no cache)
-        self.faces.bind(getattr(F, "g_key", None), kinks, sig * c[kinks])
+        self.faces.bind(
+            getattr(F, "g_key", None),
+            kinks,
+            sig * c[kinks],
+            getattr(self.tangent, "G_update", None) if kink_sys is not None else None,
+        )
         sol = complementarity.solve(M, -sig * r0k, initial=last_soft[kinks], faces=self.faces)
         if sol.status == "ok":
             first = build(1.0, sol.z, chol=sol.chol)

@@ -59,7 +59,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.solvers.assembly import Assembler
-from partfrac.solvers.complementarity import KinkMatrix
+from partfrac.solvers.complementarity import GUpdate, KinkMatrix
 from partfrac.solvers.linear import Factor, Factorizer
 
 FloatArray = NDArray[np.float64]
@@ -413,6 +413,8 @@ class LowRankTangent:
         self.ref_digest = b""  # chained over the references of the run (see _new_factor)
         #: bumped whenever the member-space G changes values (see member_G)
         self.G_version = 0
+        #: how the last member_G call changed G by rank-1 terms (for the LCP face factors)
+        self.G_update: GUpdate | None = None
         self._refactor(S.copy())
 
     def _new_factor(self, s_ref: FloatArray) -> None:
@@ -621,13 +623,15 @@ class LowRankTangent:
         with its key: its rows are computed in groups that depend on the run's history, and a
         resumed run must see the very same numbers."""
         n = self.members.size
+        self.G_update = None
         if self.G_key == base.g_key and self._G_n == n:
             return self.G
         H = self.H
         pO = base.pos_O
         changes = self._changes(base.O, base.d_O) if self.G_key != base.g_key else None
         if changes is not None and self._G_n == n and changes[0].size <= RANK1_MAX:
-            self._rank1(*changes)
+            terms = self._rank1(*changes)
+            self.G_update = GUpdate(self.G_key, terms, self.pos)
         elif self.G_key != base.g_key or self._G_n > n:
             self.n_G_full += 1
             if base.lu is None:
@@ -668,7 +672,7 @@ class LowRankTangent:
         keep = diff != 0.0
         return ids[keep], diff[keep]
 
-    def _rank1(self, struts: IntArray, diff: FloatArray) -> None:
+    def _rank1(self, struts: IntArray, diff: FloatArray) -> list[tuple[FloatArray, float]]:
         """``G`` of the base changed by ``diff`` on ``struts`` (all known), one
         Sherman-Morrison update each: ``G ← G − g gᵀ / (1/Δ + g_e)``, ``g = G e`` (the
         members² pass of one break instead of a full members² · |O| recomputation). Exactly
@@ -676,12 +680,15 @@ class LowRankTangent:
         n = self._G_n
         G = self._G[:n, :n]
         rows = max(1, int(RANK1_BLOCK_BYTES // (8 * max(n, 1))))
+        terms: list[tuple[FloatArray, float]] = []
         for e, d in zip(self.pos[struts], diff, strict=True):
             g = G[e].copy()
             gamma = 1.0 / d + g[e]
             for r0 in range(0, n, rows):  # in row blocks: no members² temporary
                 G[r0 : r0 + rows] -= np.multiply.outer(g[r0 : r0 + rows], g) / gamma
             self.n_G_rank1 += 1
+            terms.append((g, float(gamma)))
+        return terms
 
     def operator_stiffness(self, k: FloatArray) -> FloatArray:
         """Strut stiffnesses of the factored operator: zero (open) ones replaced by a residual
