@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from partfrac.geometry.particles import Box, Particles
 from partfrac.loading.problem import Problem
@@ -124,3 +125,13 @@ def bar_constants(law: StrutLaw) -> tuple[float, float, float, float]:
     flex_all = float(np.sum(1.0 / law.S))
     c = 1.0 / float(law.k_s[WEAK]) + float(np.sum(1.0 / law.S[others]))
     return P_w, P_w * flex_all, flex_all, c
+
+
+def free_system(name: str = "2A", seed: int = 0) -> tuple[sp.csr_matrix, np.ndarray]:
+    """A 2D paper specimen's compatibility matrix on its free DOFs (CSR) and its elastic strut
+    stiffnesses, N/mm: the input of a low-rank tangent."""
+    import partfrac
+
+    prob = partfrac.direct_tension(name, seed=seed).problem
+    B = prob.network.B.tocsr()
+    return B[:, prob.free].tocsc().tocsr(), prob.law.S

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import free_system
 
 import partfrac
 from partfrac.solvers import complementarity, tangent
@@ -28,11 +29,8 @@ def operator_kinks(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 @pytest.fixture(scope="module")
-def system():
-    prob = partfrac.direct_tension("2A", seed=0).problem
-    B = prob.network.B.tocsr()
-    Bf = B[:, prob.free].tocsc().tocsr()
-    return Bf, prob.law.S
+def system():  # noqa: ANN201
+    return free_system("2A")
 
 
 def _dense_M(G: np.ndarray, sig: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -55,6 +53,17 @@ def _in_order_of(T: LowRankTangent, members: np.ndarray) -> np.ndarray:
     """``T``'s member-space G with rows and columns in the order of ``members``."""
     p = T.pos[members]
     return T.G[np.ix_(p, p)]  # type: ignore[no-any-return]
+
+
+def _assert_g_as_computed_afresh(T: LowRankTangent, k, kinks, sig, c) -> None:  # noqa: ANN001
+    """``T``'s member-space G equals the one a fresh tangent computes in full for the same
+    base and members, and is exactly symmetric."""
+    fresh = LowRankTangent(T.Bf, T.S, method="superlu", columns="solve")
+    fresh.ensure(T.members)
+    fresh.base(k).kink_system(kinks, sig, c)
+    assert fresh.n_G_full == 1
+    assert _max_err(T.G, _in_order_of(fresh, T.members)) <= RTOL_G
+    assert np.array_equal(T.G, T.G.T)
 
 
 def _max_err(a: np.ndarray, b: np.ndarray) -> float:
@@ -99,12 +108,7 @@ def test_rank1_updates_equal_a_full_recomputation(system) -> None:  # noqa: ANN0
         k[e] = 0.0
         T.base(k).kink_system(kinks, sig, c)
     assert T.n_G_rank1 == 3 and T.n_G_full == 1
-    fresh = LowRankTangent(Bf, S, method="superlu", columns="solve")
-    fresh.ensure(T.members)
-    fresh.base(k).kink_system(kinks, sig, c)
-    assert fresh.n_G_full == 1
-    assert _max_err(T.G, _in_order_of(fresh, T.members)) <= RTOL_G
-    assert np.array_equal(T.G, T.G.T)
+    _assert_g_as_computed_afresh(T, k, kinks, sig, c)
 
 
 def test_new_members_under_the_same_base_add_rows(system) -> None:  # noqa: ANN001
@@ -115,11 +119,7 @@ def test_new_members_under_the_same_base_add_rows(system) -> None:  # noqa: ANN0
     T.base(k).kink_system(half, sig[::2], c[::2])
     T.base(k).kink_system(kinks, sig, c)  # more kinks: rows for the new members only
     assert T.n_G_full == 1
-    fresh = LowRankTangent(Bf, S, method="superlu", columns="solve")
-    fresh.ensure(T.members)
-    fresh.base(k).kink_system(kinks, sig, c)
-    assert _max_err(T.G, _in_order_of(fresh, T.members)) <= RTOL_G
-    assert np.array_equal(T.G, T.G.T)
+    _assert_g_as_computed_afresh(T, k, kinks, sig, c)
 
 
 def test_a_kink_matrix_made_before_g_changed_refuses_to_be_used(system) -> None:  # noqa: ANN001

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import free_system
 
 import partfrac
 from partfrac.solvers import tangent
@@ -16,11 +17,8 @@ RTOL = 1e-9
 
 
 @pytest.fixture(scope="module")
-def system():
-    prob = partfrac.direct_tension("2A", seed=0).problem
-    B = prob.network.B.tocsr()
-    Bf = B[:, prob.free].tocsc().tocsr()
-    return Bf, prob.law.S
+def system():  # noqa: ANN201
+    return free_system("2A")
 
 
 def _close(a: np.ndarray, b: np.ndarray) -> bool:

@@ -46,6 +46,7 @@ from partfrac.solvers import complementarity
 from partfrac.solvers.linear import resolve_method
 from partfrac.solvers.records import History, Snapshot, StrutState
 from partfrac.solvers.tangent import (
+    GHOST,
     BaseSystem,
     ColumnOperator,
     DirectTangent,
@@ -243,6 +244,8 @@ class EventDriver:
         #: LCP face factors kept across increments (saved in checkpoints)
         self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
+        #: per free DOF, N/mm: GHOST of the elastic diagonal (see _polish)
+        self.ghost = GHOST * np.asarray(self.BfT.multiply(self.BfT) @ law.S).ravel()
         self.P_scale = law.strength_scale
 
     def _make_tangent(self) -> None:
@@ -645,7 +648,7 @@ class EventDriver:
     def _polish(self, u: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray] | None:
         """Newton from ``u`` on the final piece of a jump (the law is linear there): the
         equilibrium ``(u, κ)``, or None where it does not converge."""
-        from scipy.sparse.linalg import spsolve
+        from scipy.sparse.linalg import splu
 
         law = self.law
 
@@ -655,14 +658,25 @@ class EventDriver:
 
         d = self.B @ u
         kap = history(d)
+        lu: Any = None
+        key = b""
         for _ in range(20):
             P = law.force(d, kap)
             rf = self.BfT @ P
             if float(np.linalg.norm(rf)) <= self.options.tol * self.P_scale:
                 break
             br = law.branch(d, kap)
-            Kt = (self.BfT @ sp.diags(law.tangent(br, kap)) @ self.Bf).tocsc()
-            u = u + self._full(np.asarray(spsolve(Kt, -rf)).ravel(), 0.0)
+            k = law.tangent(br, kap)
+            if lu is None or k.tobytes() != key:  # the tangent changes with the branches only
+                # a particle whose struts all carry nothing (open, slack) makes the tangent
+                # singular: a ghost stiffness (1e-12 of the elastic diagonal, as
+                # DirectTangent's) holds it
+                Kt = (self.BfT @ sp.diags(k) @ self.Bf + sp.diags(self.ghost)).tocsc()
+                try:
+                    lu, key = splu(Kt), k.tobytes()
+                except RuntimeError:  # singular all the same: no equilibrium found here
+                    return None
+            u = u + self._full(np.asarray(lu.solve(-rf)).ravel(), 0.0)
             d = self.B @ u
             kap = history(d)
         rf = self.BfT @ law.force(d, kap)
