@@ -615,13 +615,16 @@ class LowRankTangent:
 
     def member_G(self, base: _LowRankBase) -> FloatArray:
         """``G = B_U K_b⁻¹ B_Uᵀ`` of the base ``base`` over every known strut (solve mode), a
-        view kept across events: ``G = H − H_UO C_O⁻¹ H_OU``, recomputed in full (one
-        members² · |O| product) only when ``base.g_key`` changes (a new reference, or a change
-        on ``O``); under the same key only the rows of struts that became known since are
-        computed. The kink block ``G_KK`` the driver needs is then a view of it: no q × q
-        gather per event. Exactly symmetric. Saved in checkpoints (``DriverState.tangent_G``)
-        with its key: its rows are computed in groups that depend on the run's history, and a
-        resumed run must see the very same numbers."""
+        view kept across events. Under the same key (``base.g_key``) only the rows of struts
+        that became known since are computed; a base that differs from the one ``G`` holds
+        for on at most :data:`RANK1_MAX` struts of the same reference (a strut breaks) is
+        reached by Sherman-Morrison terms (:meth:`_rank1`, recorded in :attr:`G_update` for
+        the LCP face factors); otherwise ``G = H − H_UO C_O⁻¹ H_OU`` is recomputed in full
+        (one members² · |O| product). The kink block ``G_KK`` the driver needs is then a view
+        of it: no q × q gather per event. Exactly symmetric. Saved in checkpoints
+        (``DriverState.tangent_G``) with its key and base: its rows are computed in groups
+        that depend on the run's history, and a resumed run must see the very same
+        numbers."""
         n = self.members.size
         self.G_update = None
         if self.G_key == base.g_key and self._G_n == n:
