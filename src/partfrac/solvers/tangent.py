@@ -539,7 +539,9 @@ class LowRankTangent:
     def _grow(self, need: int) -> None:
         if need <= self._cap:
             return
-        cap = max(need, 2 * self._cap, 64)
+        # H (and G) are cap² doubles: grow by a quarter, not twice (3D 2A at 9 700 known
+        # struts: 0.4 GB more per matrix instead of 2.3 GB), still amortised O(members²)
+        cap = max(need, self._cap + self._cap // 4, 64)
         n = self.members.size
         W = np.zeros((self.Bf.shape[1], cap if self.dense else 0), order="F")
         if self.dense:
