@@ -15,9 +15,10 @@ is on its soft side; ``y_e > 0`` that it stays on its base side. The increment i
 ``min ½ zᵀ M z + qᵀ z, z ≥ 0`` that keeps ``M_AA`` positive definite; :func:`enumerate_all`
 is the slow, obvious oracle (every subset) for the tests. Given a :class:`FaceFactors`, the
 Cholesky factor of the face block is kept across calls, grown by a row per added index and
-shrunk by a rank-1 update of its trailing block per removed one (:func:`chol_rank1`), O(q²)
-instead of O(q³) for a fresh factorization: in 3D, q is the number of softening struts, 10³
-and more. ``M`` may be a dense array or a :class:`KinkMatrix` (applied from a member-space
+shrunk by a rank-1 update of its trailing block per removed one (:func:`chol_rank1`), and
+carried by the same update over a change of ``G`` by rank-1 terms (a strut breaks,
+:class:`GUpdate`): O(q²) instead of O(q³) for a fresh factorization; in 3D, q is the number
+of softening struts, 10³ and more. ``M`` may be a dense array or a :class:`KinkMatrix` (applied from a member-space
 ``G`` kept by the low-rank tangent, never formed as a q × q array).
 """
 
