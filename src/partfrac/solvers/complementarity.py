@@ -18,8 +18,9 @@ Cholesky factor of the face block is kept across calls, grown by a row per added
 shrunk by a rank-1 update of its trailing block per removed one (:func:`chol_rank1`), and
 carried by the same update over a change of ``G`` by rank-1 terms (a strut breaks,
 :class:`GUpdate`): O(q²) instead of O(q³) for a fresh factorization; in 3D, q is the number
-of softening struts, 10³ and more. ``M`` may be a dense array or a :class:`KinkMatrix` (applied from a member-space
-``G`` kept by the low-rank tangent, never formed as a q × q array).
+of softening struts, 10³ and more. ``M`` may be a dense array or a :class:`KinkMatrix`
+(applied from a member-space ``G`` kept by the low-rank tangent, never formed as a q × q
+array).
 """
 
 from __future__ import annotations
