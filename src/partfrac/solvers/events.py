@@ -31,6 +31,7 @@ forces decreasing to zero, event by event; the work done on it is counted as dis
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -46,12 +47,12 @@ from partfrac.solvers import complementarity
 from partfrac.solvers.linear import resolve_method
 from partfrac.solvers.records import History, Snapshot, StrutState
 from partfrac.solvers.tangent import (
-    GHOST,
     BaseSystem,
     ColumnOperator,
     DirectTangent,
     LowRankTangent,
     SolveColumns,
+    ghost_stiffness,
 )
 
 FloatArray = NDArray[np.float64]
@@ -244,9 +245,13 @@ class EventDriver:
         #: LCP face factors kept across increments (saved in checkpoints)
         self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
-        #: per free DOF, N/mm: GHOST of the elastic diagonal (see _polish)
-        self.ghost = GHOST * np.asarray(self.BfT.multiply(self.BfT) @ law.S).ravel()
         self.P_scale = law.strength_scale
+
+    @functools.cached_property
+    def _ghost(self) -> FloatArray:
+        """Per free DOF, N/mm: the ghost stiffness of the jump's Newton (see _polish), made
+        the first time a jump needs it."""
+        return ghost_stiffness(self.BfT, self.law.S)
 
     def _make_tangent(self) -> None:
         law = self.law
@@ -671,7 +676,7 @@ class EventDriver:
                 # a particle whose struts all carry nothing (open, slack) makes the tangent
                 # singular: a ghost stiffness (1e-12 of the elastic diagonal, as
                 # DirectTangent's) holds it
-                Kt = (self.BfT @ sp.diags(k) @ self.Bf + sp.diags(self.ghost)).tocsc()
+                Kt = (self.BfT @ sp.diags(k) @ self.Bf + sp.diags(self._ghost)).tocsc()
                 try:
                     lu, key = splu(Kt), k.tobytes()
                 except RuntimeError:  # singular all the same: no equilibrium found here

@@ -70,7 +70,7 @@ from partfrac.solvers.linear import (
     cholmod_available,
     factorize,
 )
-from partfrac.solvers.tangent import GHOST, Counters, LowRankTangent
+from partfrac.solvers.tangent import Counters, LowRankTangent, ghost_stiffness
 
 FloatArray = NDArray[np.float64]
 
@@ -122,7 +122,7 @@ class _TangentSolver:
         self.BfT = Bf.T.tocsr()
         self.assembler = Assembler(Bf)
         self.factorizer = Factorizer(method)
-        self.ghost = GHOST * np.asarray(self.BfT.multiply(self.BfT) @ S).ravel()
+        self.ghost = ghost_stiffness(self.BfT, S)
         self.counters = Counters()
         self.S = S
         self.max_rank = int(max_rank)

@@ -91,6 +91,22 @@ RANK1_BLOCK_BYTES = 32 * 2**20
 ENSURE_BLOCK_BYTES = 256 * 2**20
 
 
+def ghost_stiffness(BfT: sp.csr_matrix, S: FloatArray) -> FloatArray:
+    """Per free DOF, N/mm: :data:`GHOST` times the elastic diagonal ``Σ_e S_e B_ei²``, the tiny
+    stiffness that holds a particle all of whose struts carry nothing."""
+    return GHOST * np.asarray(BfT.multiply(BfT) @ S).ravel()  # type: ignore[no-any-return]
+
+
+def _woodbury_G(H: FloatArray, pO: IntArray, lu: tuple[FloatArray, IntArray]) -> FloatArray:
+    """``H − H_UO C_O⁻¹ H_OU`` (``C_O`` factored in ``lu``), made exactly symmetric: ``H`` of
+    the reference changed on the struts at positions ``pO`` (Woodbury)."""
+    HUO = H[:, pO]
+    G = H - HUO @ sla.lu_solve(lu, HUO.T)
+    G = G + G.T
+    G *= 0.5
+    return G  # type: ignore[no-any-return]
+
+
 @dataclass
 class Counters:
     n_factorizations: int = 0
@@ -232,7 +248,7 @@ class DirectTangent:
     def __init__(self, Bf: sp.csr_matrix, S: FloatArray, method: str = "superlu") -> None:
         self.Bf = Bf
         self.BfT = Bf.T.tocsr()
-        self.ghost = GHOST * np.asarray(self.BfT.multiply(self.BfT) @ S).ravel()
+        self.ghost = ghost_stiffness(self.BfT, S)
         self.method = method
         self.counters = Counters()
         self.assembler = Assembler(Bf)
@@ -467,11 +483,7 @@ class LowRankTangent:
             H = self._H[:n, :n]
             pO = self.pos[O]
             C = np.diag(1.0 / d_O) + H[pO][:, pO]
-            HUO = H[:, pO]
-            Hn = H - HUO @ sla.lu_solve(sla.lu_factor(C), HUO.T)
-            Hn = Hn + Hn.T
-            Hn *= 0.5
-            self._H[:n, :n] = Hn
+            self._H[:n, :n] = _woodbury_G(H, pO, sla.lu_factor(C))
         self.G_key, self._G_n = None, 0  # G is recomputed for the new reference
         self._new_factor(s_new)
         self.n_rebases += 1
@@ -637,16 +649,9 @@ class LowRankTangent:
         if changes is not None and self._G_n == n and changes[0].size <= RANK1_MAX:
             terms = self._rank1(*changes)
             self.G_update = GUpdate(self.G_key, terms, self.pos)
-        elif self.G_key != base.g_key or self._G_n > n:
+        elif self.G_key != base.g_key:
             self.n_G_full += 1
-            if base.lu is None:
-                G = H.copy()
-            else:
-                HUO = H[:, pO]
-                G = H - HUO @ sla.lu_solve(base.lu, HUO.T)
-                G += G.T
-                G *= 0.5
-            self._G[:n, :n] = G
+            self._G[:n, :n] = H if base.lu is None else _woodbury_G(H, pO, base.lu)
         else:  # the same base: rows for the struts known since
             g = self._G_n
             R = H[g:n].copy()  # (new, n)
