@@ -13,19 +13,28 @@ Runs the first ``--events`` events of a 3D direct-tension specimen twice in one 
   ``M`` applied from a member-space ``G`` kept across events
   (``partfrac.solvers.tangent.MEMBER_G``; plain forms the q × q ``G`` and ``M`` per event).
 
-With ``--dense-m`` a third variant, ``dense M``, is ``current`` with the kink matrix formed
-as a q × q array per event (the previous state), to show what the member-space ``G`` saves.
+``current`` also takes the fast path of an increment (``SolverOptions.face_guess``, session
+6): the face guessed from the way each kink strut was moving, one solve with that face's
+tangent (``tangent.FaceTangent``), the kink-space LCP only where the guess cannot be made
+consistent. ``LCP`` is ``current`` without it (the state of session 5), every increment
+solved as a kink-space LCP.
+
+With ``--dense-m`` another variant, ``dense M``, is ``LCP`` with the kink matrix formed as a
+q × q array per event (the state before session 5), to show what the member-space ``G``
+saves. ``--skip-plain`` leaves ``plain`` out (late in a 2A run it takes minutes per 30
+events); ratios are then against ``LCP``.
 
 It prints, per variant: events, CPU and wall time, sparse solves, face factorizations
-(fresh / grown / reused), the final load and its relative difference from ``plain``, the
-worst energy-balance error; then the ratio plain / current of CPU time.
+(fresh / grown / reused), increments taken by the fast path and by the LCP, the final load
+and its relative difference from the first variant, the worst energy-balance error; then
+the ratios of CPU time.
 
 Run::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py                      # 1A, 1500 events
     OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py --size 2A --events 800
-    OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py --size 2A --events 60 \
-        --resume run2A/checkpoint.npz --dense-m   # late events, thousands of kinks
+    OPENBLAS_NUM_THREADS=1 python benchmarks/event_cost_3d.py --size 2A --events 100 \
+        --resume run2A/checkpoint.npz --skip-plain   # late events, thousands of kinks
 """
 
 from __future__ import annotations
@@ -69,7 +78,9 @@ def _run(problem: object, n: int, variant: str, resume: object = None) -> dict[s
             state = copy.deepcopy(resume)
             start = state.history.n_steps - 1  # type: ignore[attr-defined]
         t0, c0 = time.perf_counter(), time.process_time()
-        res = solve(problem, SolverOptions(max_steps=start + n), resume=state)  # type: ignore[arg-type]
+        face = "auto" if variant == "current" else "off"
+        opts = SolverOptions(max_steps=start + n, face_guess=face)
+        res = solve(problem, opts, resume=state)  # type: ignore[arg-type]
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         events.EventDriver.run = orig  # type: ignore[method-assign]
@@ -86,6 +97,8 @@ def _run(problem: object, n: int, variant: str, resume: object = None) -> dict[s
         "softening": float(res.history.table()["n_softening"][-1]),
         "factorizations": s["n_factorizations"],
         "status": s["status"],
+        "fast": int(res.counters.get("face_increments", 0)),
+        "lcp": int(res.counters.get("lcp_increments", 0)),
         **counts,
     }
 
@@ -101,6 +114,7 @@ def main() -> None:
         action="store_true",
         help="also run current with the q × q kink matrix formed per event (MEMBER_G off)",
     )
+    ap.add_argument("--skip-plain", action="store_true", help="leave the slow plain variant out")
     ap.add_argument(
         "--resume",
         default=None,
@@ -118,25 +132,30 @@ def main() -> None:
 
         state = read_checkpoint(args.resume, problem).state
         where = f"from step {state.history.n_steps - 1} ({args.resume}), next"
-    names = ("plain", "dense M", "current") if args.dense_m else ("plain", "current")
+    names = [n for n in ("plain", "dense M", "LCP", "current") if n != "dense M" or args.dense_m]
+    if args.skip_plain:
+        names.remove("plain")
     rows = {name: _run(problem, args.events, name, state) for name in names}
-    ref = rows["plain"]
+    ref = rows[names[0]]
     print(f"3D {args.size} seed {args.seed}, {where} {args.events} events")
     print(
         "| variant | status | events | softening at end | CPU [s] | wall [s] | factorizations "
-        "| solves | faces fresh / grown / reused | final load [N] | vs plain | max balance error |"
+        "| solves | faces fresh / grown / reused | fast / LCP increments | final load [N] "
+        f"| vs {names[0]} | max balance error |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows.items():
         rel = abs(r["load"] - ref["load"]) / abs(ref["load"])
         print(
             f"| {name} | {r['status']} | {r['events']} | {r['softening']:.0f} | {r['cpu']:.1f} "
             f"| {r['wall']:.1f} | {r['factorizations']} | {r['solves']} "
-            f"| {r['fresh']} / {r['grown']} / {r['reused']} | {r['load']:.6f} "
+            f"| {r['fresh']} / {r['grown']} / {r['reused']} | {r['fast']} / {r['lcp']} "
+            f"| {r['load']:.6f} "
             f"| {rel:.1e} | {r['balance']:.1e} |"
         )
-    for name in names[1:]:
-        print(f"CPU time plain / {name} = {ref['cpu'] / rows[name]['cpu']:.2f}")
+    for base in names[:-1]:
+        for name in names[names.index(base) + 1 :]:
+            print(f"CPU time {base} / {name} = {rows[base]['cpu'] / rows[name]['cpu']:.2f}")
 
 
 if __name__ == "__main__":

@@ -177,9 +177,10 @@ def test_3d_run_with_member_g_equals_the_per_event_g(monkeypatch: pytest.MonkeyP
     solve mode, with the member-space G and with the q × q G formed per event."""
     spec = _small_prism()
     monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
-    a = partfrac.run(spec)
+    # every increment through the kink-space LCP (the fast path would take most of them)
+    a = partfrac.run(spec, face_guess="off")
     monkeypatch.setattr(tangent, "MEMBER_G", False)
-    b = partfrac.run(spec)
+    b = partfrac.run(spec, face_guess="off")
     assert a.summary()["status"] == b.summary()["status"] == "completed"
     assert a.history.n_steps == b.history.n_steps
     Pa, Pb = a.history.column("P"), b.history.column("P")
@@ -197,7 +198,7 @@ def test_resume_with_the_member_g_is_bit_for_bit(monkeypatch: pytest.MonkeyPatch
 
     monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
     problem = partfrac.direct_tension("1A", seed=0).problem
-    opts = SolverOptions(max_rank=12)
+    opts = SolverOptions(max_rank=12, face_guess="off")  # every increment through the LCP
     drv = EventDriver(problem, opts)
     full = drv.run().history.table()
     assert isinstance(drv.tangent, LowRankTangent) and drv.tangent.n_G_rank1 > 0

@@ -76,7 +76,7 @@ def test_solve_mode_run_equals_dense_run(monkeypatch: pytest.MonkeyPatch) -> Non
     spec = partfrac.direct_tension("1A", seed=0)
     dense = partfrac.run(spec)
     monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
-    solve = partfrac.run(spec)
+    solve = partfrac.run(spec, face_guess="off")  # the LCP's solve-mode columns throughout
     assert solve.history.n_steps == dense.history.n_steps
     P_d, P_s = dense.history.column("P"), solve.history.column("P")
     assert np.max(np.abs(P_s - P_d)) <= 1e-9 * dense.peak_load

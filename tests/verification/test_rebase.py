@@ -32,6 +32,8 @@ def solve_mode(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def _out(name: str, **options: object):  # type: ignore[no-untyped-def]
     problem = direct_tension(name, seed=0).problem
+    # every increment through the kink-space LCP, whose H the rebase carries
+    options.setdefault("face_guess", "off")
     return EventDriver(problem, SolverOptions(**options)).run()  # type: ignore[arg-type]
 
 
@@ -57,7 +59,7 @@ def test_rebased_runs_equal_the_columns_solved_again(monkeypatch: pytest.MonkeyP
 
 def test_carried_h_equals_h_solved_with_the_new_factor(solve_mode: None) -> None:
     problem = direct_tension("2A", seed=0).problem
-    drv = EventDriver(problem, SolverOptions(max_rank=4))
+    drv = EventDriver(problem, SolverOptions(max_rank=4, face_guess="off"))
     T = drv.tangent
     assert isinstance(T, tangent.LowRankTangent) and not T.dense
     rng = np.random.default_rng(0)

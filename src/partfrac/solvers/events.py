@@ -17,6 +17,16 @@ pivot). A consistent assignment with negative pivots is an unstable branch (e.g.
 in series both softening): the softening struts least far along their envelope are made to
 unload instead until it is stable.
 
+The fast path (``SolverOptions.face_guess``, on for every 3D specimen). In 3D thousands of
+softening struts sit at a kink at once, and a kink-space problem of that size costs several
+passes over a q × q matrix per event. Almost every event only adds one strut to the face of
+the one before, so the driver first guesses each kink strut's side from the way it was moving,
+solves once with the tangent of that face (:class:`~partfrac.solvers.tangent.FaceTangent`: a
+Cholesky reference and a Woodbury change on the few struts that differ), and accepts it when
+every rate agrees with its side and the tangent is positive definite, the conditions under
+which the complementarity problem has this very solution; otherwise it flips the kinks that
+disagree (a few times) and then leaves the increment to the complementarity problem.
+
 Snapback. When no stable increment with increasing control exists, the equilibrium path turns
 back (the specimen releases more elastic energy than the crack can absorb). The driver then
 follows the path with the control *decreasing* (one negative pivot, softening struts loading)
@@ -50,6 +60,7 @@ from partfrac.solvers.tangent import (
     BaseSystem,
     ColumnOperator,
     DirectTangent,
+    FaceTangent,
     LowRankTangent,
     SolveColumns,
     ghost_stiffness,
@@ -64,6 +75,17 @@ REFINE_SKIP = 1e-11
 #: After this many empty pieces in a row (kinks chattering at one point) the driver looks
 #: for a jump (as where no increment exists); after 200 it stops with status ``stalled``.
 CHATTER_JUMP = 50
+#: The fast path of an increment (``EventDriver._face_increment``): solves with guessed faces
+#: before it leaves the increment to the kink-space complementarity problem.
+FACE_PIVOTS = 8
+#: A kink strut's rate contradicts its side beyond this share of the largest strut rate
+#: (the same threshold below which the driver counts a strut as not moving).
+FACE_RATE_TOL = 1e-10
+#: Per strut: at-kink flag, branch and tangent on the right and on the left of the point, and
+#: the soft side (+1 right, -1 left), as ``_increment`` evaluates them
+_Sides = tuple[
+    NDArray[np.bool_], NDArray[np.int8], NDArray[np.int8], FloatArray, FloatArray, NDArray[np.int8]
+]
 
 
 @dataclass(frozen=True)
@@ -117,6 +139,14 @@ class SolverOptions:
         structure would snap dynamically), jump at fixed control to a stable equilibrium of
         lower energy and go on; the energy released is recorded (``jump_energy``). If false,
         stop there with status ``no_increment``.
+    face_guess
+        ``auto`` (the default: on where the low-rank tangent applies its kink columns through
+        the factor, i.e. every 3D specimen), ``on`` or ``off``. The fast path of an increment
+        (:meth:`EventDriver._face_increment`): guess each kink strut's side from the way it
+        was moving, solve once with the tangent of that face
+        (:class:`~partfrac.solvers.tangent.FaceTangent`), flip the kinks whose rates
+        contradict the guess, and fall back to the kink-space complementarity problem only
+        where that does not give a consistent face with a positive definite tangent.
     """
 
     stop_fraction: float = 0.1
@@ -131,6 +161,7 @@ class SolverOptions:
     factorization: str = "auto"
     control: str = "path"
     allow_jumps: bool = True
+    face_guess: str = "auto"
     driver: str = "events"
     step_energy: float | None = None
     steps_per_crack: float = 50.0
@@ -167,6 +198,8 @@ class SolverOptions:
             )
         if not (0.0 < self.tol < 1e-2):
             raise ValueError(f"tol: expected a relative tolerance in (0, 1e-2), got {self.tol!r}")
+        if self.face_guess not in ("auto", "on", "off"):
+            raise ValueError(f"face_guess: expected 'auto', 'on' or 'off', got {self.face_guess!r}")
         if self.linear not in ("lowrank", "direct"):
             raise ValueError(f"linear: expected 'lowrank' or 'direct', got {self.linear!r}")
         resolve_method(self.factorization)
@@ -197,18 +230,20 @@ class _Increment:
     rates: FloatArray  # strut elongation rates, sign applied
     branch: NDArray[np.int8]
     k: FloatArray
-    factor: BaseSystem
+    factor: BaseSystem | None  # None: solved with a face tangent (``solve``)
     side: NDArray[np.int8]
     kinks: IntArray
     active: NDArray[np.bool_]
-    Z: ColumnOperator
+    Z: ColumnOperator | None
     sig: FloatArray
-    M: complementarity.Matrix
+    M: complementarity.Matrix | None
     stable: bool = True
     lam_rate: float = 1.0  # load-point displacement per unit parameter
     #: Cholesky factor of ``M_AA`` for this increment's active kinks (from the LCP: a
     #: ``complementarity.DenseFace`` or ``PackedFace``, with ``solve(b)``), or None
     chol: complementarity.DenseFace | complementarity.PackedFace | None = None
+    #: the fast path's solve with this increment's tangent (``FaceTangent.solve``), or None
+    solve: Callable[[FloatArray], FloatArray] | None = None
 
 
 class EventDriver:
@@ -242,6 +277,18 @@ class EventDriver:
             names = ", ".join(["path", "displacement", *problem.gauges])
             raise ValueError(f"control: expected one of {names}, got {control!r}")
         self._make_tangent()
+        fg = self.options.face_guess
+        on = fg == "on" or (
+            fg == "auto" and isinstance(self.tangent, LowRankTangent) and not self.tangent.dense
+        )
+        #: the fast path's tangent (see _face_increment), or None
+        self.face = (
+            FaceTangent(self.Bf, law.S, self.tangent.counters, method=self.options.factorization)
+            if on
+            else None
+        )
+        self.n_face = 0  # increments taken by the fast path
+        self.n_face_missed = 0  # increments it left to the complementarity problem
         #: LCP face factors kept across increments (saved in checkpoints)
         self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
@@ -328,8 +375,12 @@ class EventDriver:
 
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
-        drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``)."""
+        drop (Woodbury: ``K_t⁻¹ = K_b⁻¹ + (ZΣ)_A M_AA⁻¹ (ZΣ)_Aᵀ``), or the face tangent."""
+        if inc.solve is not None:
+            return inc.solve(rhs)
+        assert inc.factor is not None and inc.Z is not None and inc.M is not None
         act = inc.active
+        M = inc.M
 
         def weights(ztr: FloatArray) -> FloatArray:
             sA = inc.sig[act]
@@ -338,7 +389,7 @@ class EventDriver:
             if inc.chol is not None:  # the LCP's factor of this very face
                 y = inc.chol.solve(b)
             else:
-                MAA = complementarity.block(inc.M, np.flatnonzero(act))
+                MAA = complementarity.block(M, np.flatnonzero(act))
                 y = np.asarray(np.linalg.solve(MAA, b), dtype=np.float64)
             w = np.zeros(act.size)
             w[act] = sA * y
@@ -352,6 +403,103 @@ class EventDriver:
             x = x + inc.Z.dot(weights(inc.Z.tdot(rhs)))
         return x
 
+    def _branches(
+        self,
+        r: FloatArray,
+        kinks: IntArray,
+        act: NDArray[np.bool_],
+        sides: _Sides,
+    ) -> tuple[NDArray[np.int8], NDArray[np.int8], FloatArray]:
+        """Side, branch and tangent stiffness of every strut for an increment with rates
+        ``r``: kinks ``act`` (per kink) on their soft side, the other kinks on their stiff
+        side, every other strut on the side its rate points to."""
+        flag, br_p, br_m, k_p, k_m, soft_side = sides
+        side = np.where(r >= 0, 1, -1).astype(np.int8)
+        active = np.zeros(r.size, dtype=bool)
+        active[kinks] = act
+        on_kink = np.zeros(r.size, dtype=bool)
+        on_kink[kinks] = True
+        side = np.where(active, soft_side, np.where(on_kink, -soft_side, side)).astype(np.int8)
+        # the branch on the chosen side: one of the two already evaluated at the kink
+        left = flag & (side < 0)
+        branch = np.where(left, br_m, br_p).astype(np.int8)
+        return side, branch, np.where(left, k_m, k_p)
+
+    def _face_increment(
+        self,
+        k_base: FloatArray,
+        c: FloatArray,
+        kinks: IntArray,
+        sides: _Sides,
+        exact: bool,
+        f_drive: FloatArray,
+        rate_sign: NDArray[np.int8],
+        drive_control: bool = True,
+    ) -> _Increment | None:
+        """The fast path of an increment (under the load-point control, or releasing brittle
+        struts where ``drive_control`` is false, as in :meth:`_increment`): the face guessed from
+        the way each kink strut was moving (on, past a kink, in the same direction), one solve
+        with its tangent (:class:`~partfrac.solvers.tangent.FaceTangent`), and the kinks whose
+        rates contradict the guess flipped (all of them while their number falls, then the
+        first one only, as in Murty's least-index rule), at most :data:`FACE_PIVOTS` times.
+
+        The result is the increment the complementarity problem would give wherever the kink
+        matrix is positive definite (its solution is then unique): a face is accepted only
+        with every rate consistent and a positive definite tangent, which is the LCP's
+        stability condition (``M_AA`` positive definite, by Haynsworth). None where no such
+        face is found: the caller solves the kink-space problem.
+        """
+        face = self.face
+        assert face is not None
+        soft_side = sides[5]
+        bc = self.bc if drive_control else np.zeros_like(self.bc)
+        sig = soft_side[kinks].astype(np.float64)
+        guess = rate_sign[kinks] == soft_side[kinks]
+        best = kinks.size + 1
+        for _ in range(FACE_PIVOTS):
+            k_t = k_base.copy()
+            k_t[kinks[guess]] -= c[kinks[guess]]
+            n_neg = face.prepare(k_t)
+            if n_neg is None or n_neg > 0:
+                return None
+            rhs = f_drive - self.BfT @ (k_t * bc)
+            vf = face.solve_drive(rhs)
+            Bv = self.Bf @ vf
+            r = Bv + bc
+            rk = sig * r[kinks]
+            tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
+            bad = np.flatnonzero(np.where(guess, rk < -tol, rk > tol))
+            if bad.size == 0:
+                break
+            if bad.size < best:
+                best = bad.size
+                guess[bad] = ~guess[bad]
+            else:
+                guess[bad[0]] = ~guess[bad[0]]
+        else:
+            return None
+        res = rhs - self.BfT @ (k_t * Bv)
+        if face.ghosted or not self._refined_enough(exact, res, 1.0, k_t, Bv, bc, f_drive):
+            vf = vf + face.solve(res)
+            r = self.Bf @ vf + bc
+        face.accept(k_t)
+        side, branch, k = self._branches(r, kinks, guess, sides)
+        return _Increment(
+            1,
+            self._full(vf, 1.0 if drive_control else 0.0),
+            r,
+            branch,
+            k,
+            None,
+            side,
+            kinks,
+            guess,
+            None,
+            sig,
+            None,
+            solve=face.solve,
+        )
+
     def _increment(
         self,
         delta: FloatArray,
@@ -364,9 +512,12 @@ class EventDriver:
         prev_active: NDArray[np.bool_],
         last_soft: NDArray[np.bool_],
         gauge: FloatArray | None = None,
+        rate_sign: NDArray[np.int8] | None = None,
     ) -> _Increment | None:
         """The response per unit increment of the drive, with a consistent loading/unloading
-        choice at every kink (see :mod:`partfrac.solvers.complementarity`)."""
+        choice at every kink (see :mod:`partfrac.solvers.complementarity`): from the face
+        guessed from ``rate_sign`` (the sign of each strut's last rate) where that holds, else
+        from the kink-space complementarity problem."""
         law = self.law
         eta = self.eta
         br_p = law.branch(np.where(flag, kv + eta, delta), kappa)
@@ -379,6 +530,15 @@ class EventDriver:
         soft_side = np.where(base_plus, -1, 1).astype(np.int8)
         c = np.abs(k_p - k_m)
         kinks = np.flatnonzero(flag & (c > 0))
+        sides = (flag, br_p, br_m, k_p, k_m, soft_side)
+        if self.face is not None and gauge is None and rate_sign is not None:
+            fast = self._face_increment(
+                k_base, c, kinks, sides, exact, f_drive, rate_sign, drive_control
+            )
+            if fast is not None:
+                self.n_face += 1
+                return fast
+            self.n_face_missed += 1
         F = self.tangent.base(k_base)
         bc = self.bc if drive_control else np.zeros_like(self.bc)
         # unrefined: the increment built from it is refined against the true tangent
@@ -448,20 +608,11 @@ class EventDriver:
             else:
                 vf = vf + self._solve_tangent(proto, res)
                 r = self.Bf @ vf + mu * bc
-            side = np.where(r >= 0, 1, -1).astype(np.int8)
-            active = np.zeros(law.n_struts, dtype=bool)
-            active[kinks] = z > 0
-            on_kink = np.zeros(law.n_struts, dtype=bool)
-            on_kink[kinks] = True
-            side = np.where(active, soft_side, np.where(on_kink, -soft_side, side)).astype(np.int8)
-            # the branch on the chosen side: one of the two already evaluated at the kink
-            left = flag & (side < 0)
-            branch = np.where(left, br_m, br_p).astype(np.int8)
-            k = np.where(left, k_m, k_p)
+            side, branch, k = self._branches(r, kinks, active, sides)
             v = self._full(vf, mu * (1.0 if drive_control else 0.0))
             sign = 1 if mu >= 0 else -1
             return _Increment(
-                sign, v, r, branch, k, F, side, kinks, active[kinks], Z, sig, M, stable, mu, face
+                sign, v, r, branch, k, F, side, kinks, active, Z, sig, M, stable, mu, face
             )
 
         def per_gauge(inc: _Increment, z: FloatArray) -> _Increment | None:
@@ -811,6 +962,16 @@ class EventDriver:
             Called with the state every ``checkpoint_every`` steps and at the end.
         """
         st = self.initial_state() if resume is None else resume
+        if resume is not None and self.face is not None:  # before the counters are restored
+            self.face.restore(
+                resume.face_ref,
+                resume.face_members,
+                resume.face_Y,
+                resume.face_GW,
+                resume.face_cooldown,
+                resume.face_good,
+            )
+            self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
         if (
             resume is not None
             and resume.s_ref is not None
@@ -858,6 +1019,8 @@ class EventDriver:
                 "peak_load": st.P_peak,
                 "u_at_peak": st.u_peak,
                 "step_at_peak": float(st.step_peak),
+                "face_increments": float(self.n_face),
+                "lcp_increments": float(self.n_face_missed),
             },
         )
 
@@ -904,6 +1067,16 @@ class EventDriver:
                 key = self.tangent.G_key or b""
                 st.tangent_G_key = np.frombuffer(key, dtype=np.uint8).copy()
                 st.tangent_G_O, st.tangent_G_d = self.tangent.G_base
+        if self.face is not None:
+            (
+                st.face_ref,
+                st.face_members,
+                st.face_Y,
+                st.face_GW,
+                st.face_cooldown,
+                st.face_good,
+            ) = self.face.dump()
+        st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
         self,
@@ -978,6 +1151,7 @@ class EventDriver:
                 st.prev_active,
                 st.last_soft,
                 self.gauge if drive_control else None,
+                st.rate_sign,
             )
             if inc is None:
                 if opt.control == "displacement" and drive_control:
@@ -1005,6 +1179,8 @@ class EventDriver:
                 if self.gauge is not None:
                     st.message += f" that opens the gauge {opt.control!r}"
                 break
+            if self.face is not None and inc.solve is None and inc.stable and inc.lam_rate > 0:
+                self.face.accept(inc.k)  # the LCP's stable face: the next face reference
             if drive_control and inc.lam_rate < 0 and not st.snapping:
                 st.snapping = True
                 st.lam_max = st.lam
@@ -1155,6 +1331,15 @@ class DriverState:
     tangent_G_key: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     tangent_G_O: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     tangent_G_d: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: the fast path's face tangent (``FaceTangent.dump``) and its counts of increments
+    face_ref: FloatArray = field(default_factory=lambda: np.zeros(0))
+    face_members: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    face_Y: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    face_GW: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    face_cooldown: int = 0
+    face_good: FloatArray = field(default_factory=lambda: np.zeros(0))
+    n_face: int = 0
+    n_face_missed: int = 0
     # the finite-step driver (partfrac.solvers.steps)
     u_first: float = 0.0  # load-point displacement at the first strength, mm
     step_scale: float = 1.0  # current step size over the nominal one

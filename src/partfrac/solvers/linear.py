@@ -309,3 +309,22 @@ def factorize(K: sp.spmatrix, method: str = "superlu") -> Factor:
         min_abs_pivot=float(apiv.min()) if apiv.size else 1.0,
         max_abs_pivot=float(apiv.max()) if apiv.size else 1.0,
     )
+
+
+def factorize_indefinite(K: sp.spmatrix) -> Factor:
+    """A factorization of the symmetric (possibly indefinite) ``K`` with its number of negative
+    pivots: CHOLMOD's simplicial LDLᵀ (fill-reducing order, no pivoting) where installed, else
+    SuperLU in symmetric mode (:func:`factorize`). Also the fallback for a positive definite
+    matrix so ill-conditioned that the supernodal Cholesky breaks down on it."""
+    if cholmod_available():
+        from sksparse.cholmod import CholmodError, cholesky
+
+        try:
+            f = cholesky(sp.csc_matrix(K), mode="simplicial")
+            d = f.D()
+            if np.all(np.isfinite(d)) and np.all(d != 0):
+                ad = np.abs(d)
+                return Factor(f, "cholmod-ldl", int(np.count_nonzero(d < 0)), ad.min(), ad.max())
+        except CholmodError:
+            pass
+    return factorize(K, "superlu")

@@ -67,8 +67,7 @@ from partfrac.solvers.linear import (
     Factor,
     Factorizer,
     SingularStiffnessError,
-    cholmod_available,
-    factorize,
+    factorize_indefinite,
 )
 from partfrac.solvers.tangent import Counters, LowRankTangent, ghost_stiffness
 
@@ -92,24 +91,6 @@ MAX_KRYLOV = 25
 class _Solved:
     x: FloatArray  # solution(s), n_free or n_free × 2
     positive: bool  # the tangent solved with was positive definite (a Cholesky factor of it)
-
-
-def _indefinite(K: sp.csc_matrix) -> Factor:
-    """A factorization of the symmetric indefinite ``K`` and its number of negative pivots:
-    CHOLMOD's simplicial LDLᵀ (fill-reducing order, no pivoting) where installed, else
-    SuperLU in symmetric mode (:func:`partfrac.solvers.linear.factorize`)."""
-    if cholmod_available():
-        from sksparse.cholmod import CholmodError, cholesky
-
-        try:
-            f = cholesky(sp.csc_matrix(K), mode="simplicial")
-            d = f.D()
-            if np.all(np.isfinite(d)) and np.all(d != 0):
-                ad = np.abs(d)
-                return Factor(f, "cholmod-ldl", int(np.count_nonzero(d < 0)), ad.min(), ad.max())
-        except CholmodError:
-            pass
-    return factorize(K, "superlu")
 
 
 class _TangentSolver:
@@ -142,7 +123,7 @@ class _TangentSolver:
         except SingularStiffnessError:
             F, positive = None, False
         if not positive:
-            F = _indefinite(K)
+            F = factorize_indefinite(K)
         self.F, self.k_fac, self.fac_positive = F, k.copy(), positive
 
     def _operator(self, k: FloatArray) -> spla.LinearOperator:

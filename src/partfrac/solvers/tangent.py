@@ -40,6 +40,11 @@ Sherman-Morrison terms, one members² pass each; only a larger change recomputes
 are few. At a refactor with :data:`REBASE` the member-space ``G`` of the new reference *is*
 its ``H``.
 
+The tangent of a face. :class:`FaceTangent` solves with the tangent of one guessed face
+(softening struts negative), for the driver's fast path that needs no kink-space matrix: a
+Cholesky factor of a positive definite reference tangent and a Woodbury change on the struts
+that differ, with the inertia of the changed matrix from the small capacitance matrix.
+
 A particle left with only open struts would make the base tangent singular. The direct path
 adds a tiny ghost stiffness (1e-12 of the elastic diagonal) to the factored matrix; the
 low-rank path gives open struts a residual stiffness (1e-9 S) in its operator. Both refine
@@ -735,3 +740,263 @@ class LowRankTangent:
         return _LowRankBase(
             self, k_base, O, pO, lu, WO, g_key=self._g_key(O, delta[O]), d_O=delta[O]
         )
+
+
+#: Face tangent: refactor once more than this many struts differ from the factored one
+#: (measured on 3D 2A, see BENCHMARKS.md: a factorization costs about 90 single solves).
+FACE_MAX_RANK = 128
+#: Face tangent: after a failed refactor (the tangent not positive definite), this many calls
+#: report it unavailable before the next try.
+FACE_COOLDOWN = 10
+#: Face tangent: largest condition number of the capacitance matrix accepted.
+FACE_MAX_COND = 1e12
+#: Face tangent: the guesses of one increment may differ from a fresh reference on up to this
+#: many times ``max_rank`` struts (many kinks flip at once, e.g. when a brittle strut's force
+#: is released); beyond that the increment is left to the caller.
+FACE_GROW = 4
+
+
+class FaceTangent:
+    """Solves with the tangent of one face, ``K_t = Bfᵀ diag(k_t) Bf`` (softening struts
+    negative), from a Cholesky factor of a reference ``K(k_ref)`` and a Woodbury change.
+
+    The event driver's fast path (:meth:`partfrac.solvers.events.EventDriver._face_increment`)
+    guesses the loading/unloading side of every kink strut, solves once with the tangent of
+    that face and checks the guess on the rates: no kink-space matrix at all. ``K_t`` differs
+    from the reference on a few struts ``W`` only (each event moves one strut to a new
+    branch), so with ``Y = K_ref⁻¹ B_Wᵀ`` (one solve per strut that joins ``W``, the struts
+    of one event in one multi-column solve) and ``G_W = B_W Y``,
+
+        K_t⁻¹ = K_ref⁻¹ − Y C⁻¹ Yᵀ,    C = diag(1/δ) + G_W,    δ = k_t − k_ref on W,
+
+    and by Haynsworth's inertia additivity (``K_ref`` positive definite) ``K_t`` has
+    ``n₊(C) − n₊(δ)`` negative eigenvalues: whether the face is stable costs one eigenvalue
+    decomposition of the small ``C``. The drive's ``K_ref⁻¹ rhs`` is kept while neither the
+    factor nor the drive changes (:meth:`solve_drive`), so an event costs the solve for the
+    strut that changed branch and dense work of size n_free × |W|. Once ``W`` outgrows
+    ``max_rank`` the current ``k_t`` is factored as the new reference; where that fails
+    (``K_t`` is not positive definite, as on a snapback) the tangent is unavailable for
+    :data:`FACE_COOLDOWN` calls.
+
+    A reference is factored by Cholesky; where the supernodal factorization breaks down on
+    a positive definite but very ill-conditioned tangent, by the simplicial LDLᵀ
+    (:func:`~partfrac.solvers.linear.factorize_indefinite`, accepted if it has no negative
+    pivot); only where both fail and some strut carries nothing is it factored again with the
+    ghost stiffness (:func:`ghost_stiffness`, a particle whose
+    struts all carry nothing), and then :attr:`ghosted` tells the driver to refine against
+    the true tangent. A capacitance ``C`` with condition beyond :data:`FACE_MAX_COND` (the
+    face at or next to a singular tangent) makes the face unavailable too.
+
+    Parameters
+    ----------
+    Bf
+        Compatibility matrix restricted to the free DOFs (m × n_free).
+    S
+        Elastic strut stiffnesses, N/mm (for the ghost stiffness).
+    counters
+        Where factorizations and solves are counted (the driver's tangent's, shared).
+    max_rank
+        Refactor once more than this many struts differ from the reference.
+    method
+        Sparse factorization, see :func:`partfrac.solvers.linear.factorize`.
+    """
+
+    def __init__(
+        self,
+        Bf: sp.csr_matrix,
+        S: FloatArray,
+        counters: Counters,
+        max_rank: int = FACE_MAX_RANK,
+        method: str = "auto",
+    ) -> None:
+        self.Bf = Bf
+        self.BfT = Bf.T.tocsr()
+        self.m = Bf.shape[0]
+        self.ghost = ghost_stiffness(self.BfT, S)
+        self.assembler = Assembler(Bf)
+        self.factorizer = Factorizer(method)
+        self.counters = counters
+        self.max_rank = int(max_rank)
+        self.cooldown = 0
+        self.k_ref: FloatArray | None = None
+        self.F: Factor | None = None
+        self.ghosted = False  # the reference carries the ghost stiffness
+        #: the last tangent the caller accepted (:meth:`accept`): the next reference
+        self.k_good: FloatArray | None = None
+        self._reset()
+
+    def _reset(self) -> None:
+        self.pos = np.full(self.m, -1, dtype=np.int64)
+        self.members = np.zeros(0, dtype=np.int64)
+        n = self.Bf.shape[1]
+        self._Y = np.zeros((n, self.max_rank), order="F")
+        self._GW = np.zeros((self.max_rank, self.max_rank))
+        self.W = np.zeros(0, dtype=np.int64)  # struts where the current k_t differs
+        self._lu: tuple[FloatArray, IntArray] | None = None
+        self._memo: tuple[FloatArray, FloatArray] | None = None  # (rhs, K_ref⁻¹ rhs)
+
+    def _refactor(self, k: FloatArray) -> bool:
+        from partfrac.solvers.linear import SingularStiffnessError, factorize_indefinite
+
+        F: Factor | None = None
+        self.ghosted = False
+        for ghost in (None, self.ghost):
+            if ghost is not None and not np.any(k == 0.0):
+                break
+            self.counters.n_factorizations += 1
+            K = self.assembler.assemble(k, ghost)
+            try:
+                F = self.factorizer.factor(K)
+            except SingularStiffnessError:
+                # positive definite but so ill-conditioned that the supernodal Cholesky
+                # breaks down (seen on 3D 2A near its peak, smallest LDLᵀ pivot 3e-12 of
+                # the largest)? The simplicial LDLᵀ tells, by its inertia
+                try:
+                    F = factorize_indefinite(K)
+                except SingularStiffnessError:
+                    continue
+                if F.n_negative > 0:
+                    F = None
+                    continue
+            self.ghosted = ghost is not None
+            break
+        self._reset()
+        if F is None or F.n_negative > 0:
+            self.F, self.k_ref = None, None
+            self.cooldown = FACE_COOLDOWN
+            return False
+        self.F, self.k_ref = F, k.copy()
+        return True
+
+    def _add(self, new: IntArray) -> None:
+        """Columns ``Y`` and rows of ``G_W`` for the struts joining ``W`` (one multi-column
+        solve)."""
+        assert self.F is not None
+        if new.size == 0:
+            return
+        j0 = self.members.size
+        j1 = j0 + new.size
+        cap = self._Y.shape[1]
+        if j1 > cap:  # more than max_rank for one increment's guesses (see FACE_GROW)
+            cap = max(j1, 2 * cap)
+            Yc = np.zeros((self._Y.shape[0], cap), order="F")
+            Yc[:, :j0] = self._Y[:, :j0]
+            GW = np.zeros((cap, cap))
+            GW[:j0, :j0] = self._GW[:j0, :j0]
+            self._Y, self._GW = Yc, GW
+        Y = self.F.solve(np.asarray(self.Bf[new].T.toarray()))
+        self.counters.n_solves += new.size
+        self._Y[:, j0:j1] = Y.reshape(-1, new.size)
+        self.members = np.concatenate([self.members, new])
+        self.pos[new] = np.arange(j0, j1)
+        g = np.asarray(self.Bf[self.members] @ self._Y[:, j0:j1])  # j1 × |new|
+        self._GW[:j1, j0:j1] = g
+        self._GW[j0:j1, :j1] = g.T
+        blk = self._GW[j0:j1, j0:j1]
+        self._GW[j0:j1, j0:j1] = 0.5 * (blk + blk.T)  # exactly symmetric
+
+    def prepare(self, k: FloatArray) -> int | None:
+        """Make ``K(k)`` (``k`` N/mm per strut) the tangent solved with; its number of
+        negative eigenvalues (0: positive definite), or None where it is unavailable."""
+        if self.cooldown > 0:
+            self.cooldown -= 1
+            return None
+        fresh = self.k_ref is None
+        if not fresh:
+            assert self.k_ref is not None
+            W = np.flatnonzero(k != self.k_ref)
+            new = W[self.pos[W] < 0]
+            fresh = self.members.size + new.size > self.max_rank
+        if fresh:
+            # a new reference: the last accepted tangent (positive definite), not this guess
+            good = self.k_good
+            self.k_good = None  # tried once
+            if not self._refactor(k if good is None else good):
+                return None
+            assert self.k_ref is not None
+            W = np.flatnonzero(k != self.k_ref)
+            new = W
+            if new.size > FACE_GROW * self.max_rank:
+                return None  # far from every factored tangent: left to the caller
+        self._add(new)
+        self.W = W
+        if W.size == 0:
+            self._lu = None
+            return 0
+        assert self.k_ref is not None
+        p = self.pos[W]
+        d = k[W] - self.k_ref[W]
+        C = self._GW[np.ix_(p, p)]
+        C[np.diag_indices_from(C)] += 1.0 / d
+        ev = np.linalg.eigvalsh(C)
+        big = float(np.abs(ev).max())
+        if not np.isfinite(big) or float(np.abs(ev).min()) * FACE_MAX_COND < big:
+            self._lu = None
+            return None
+        self._lu = sla.lu_factor(C, check_finite=False)
+        return int(np.count_nonzero(ev > 0)) - int(np.count_nonzero(d > 0))
+
+    def accept(self, k: FloatArray) -> None:
+        """Note ``k`` (of the last :meth:`prepare`, positive definite) as the tangent the next
+        reference is factored at, once the changes outgrow ``max_rank``."""
+        self.k_good = k.copy()
+
+    def _woodbury(self, y: FloatArray) -> FloatArray:
+        if self._lu is None:
+            return y
+        t = sla.lu_solve(self._lu, self.Bf[self.W] @ y, check_finite=False)
+        full = np.zeros(self.members.size)
+        full[self.pos[self.W]] = t
+        return y - self._Y[:, : self.members.size] @ full  # type: ignore[no-any-return]
+
+    def solve(self, rhs: FloatArray) -> FloatArray:
+        """``K(k)⁻¹ rhs`` for the ``k`` of the last :meth:`prepare` (no refinement)."""
+        assert self.F is not None
+        self.counters.n_solves += 1
+        return self._woodbury(self.F.solve(rhs))
+
+    def solve_drive(self, rhs: FloatArray) -> FloatArray:
+        """:meth:`solve` for the drive, whose ``K_ref⁻¹ rhs`` is kept while the drive (the
+        stiffnesses of the grip struts) and the reference stay the same."""
+        assert self.F is not None
+        memo = self._memo
+        if memo is not None and np.array_equal(memo[0], rhs):
+            y = memo[1]
+        else:
+            self.counters.n_solves += 1
+            y = self.F.solve(rhs)
+            self._memo = (rhs.copy(), y)
+        return self._woodbury(y)
+
+    def dump(self) -> tuple[FloatArray, IntArray, FloatArray, FloatArray, int, FloatArray]:
+        """What a checkpoint keeps: ``k_ref`` (empty if none), the members in their order,
+        their columns ``Y``, ``G_W``, the cooldown left and ``k_good`` (empty if none)."""
+        n = self.members.size
+        k_ref = np.zeros(0) if self.k_ref is None else self.k_ref.copy()
+        good = np.zeros(0) if self.k_good is None else self.k_good.copy()
+        Y, GW = self._Y[:, :n].copy(), self._GW[:n, :n].copy()
+        return k_ref, self.members.copy(), Y, GW, self.cooldown, good
+
+    def restore(
+        self,
+        k_ref: FloatArray,
+        members: IntArray,
+        Y: FloatArray,
+        GW: FloatArray,
+        cooldown: int,
+        k_good: FloatArray,
+    ) -> None:
+        """Rebuild a saved state (:meth:`dump`, resume): the reference factored again, the
+        saved columns and ``G_W`` as they were, so that later results are bit for bit."""
+        self.cooldown = 0
+        if k_ref.size and self._refactor(np.asarray(k_ref, dtype=np.float64)):
+            n = int(members.size)
+            self.members = np.asarray(members, dtype=np.int64).copy()
+            self.pos[self.members] = np.arange(n)
+            if n > self._Y.shape[1]:
+                self._Y = np.zeros((self._Y.shape[0], n), order="F")
+                self._GW = np.zeros((n, n))
+            self._Y[:, :n] = Y
+            self._GW[:n, :n] = GW
+        self.cooldown = int(cooldown)
+        self.k_good = np.asarray(k_good, dtype=np.float64).copy() if k_good.size else None

@@ -1,0 +1,202 @@
+"""The face tangent (Woodbury on a Cholesky reference) and the event driver's fast path.
+
+``FaceTangent`` is checked against a dense solve and a dense eigenvalue count of the same
+matrix ``Bfᵀ diag(k) Bf``; the fast path of the driver against the kink-space
+complementarity problem it replaces, increment by increment, and over a whole run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import partfrac
+from partfrac.geometry import Box, Gradation, pack_random
+from partfrac.solvers import tangent
+from partfrac.solvers.events import EventDriver, SolverOptions
+from partfrac.solvers.tangent import Counters, FaceTangent
+
+# Woodbury against a dense solve of the same matrix: both are backward stable, so they agree
+# to about cond(K) · cond(C) · 1e-16; the prism's tangents have cond ≲ 1e5 and the changes
+# below keep C well conditioned: 1e-8 relative leaves two orders of margin and would still
+# catch a wrong sign or a missing term (errors of order one).
+RTOL = 1e-8
+
+
+@pytest.fixture(scope="module")
+def spec():  # noqa: ANN201
+    """A 40 × 16 × 16 mm prism (84 spheres of 8, 5 and 3 mm), as in test_tension_3d."""
+    box = Box(np.array([40.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
+    return partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
+
+
+@pytest.fixture(scope="module")
+def system(spec):  # noqa: ANN001, ANN201
+    prob = spec.problem
+    B = prob.network.B.tocsr()
+    return B[:, prob.free].tocsc().tocsr(), prob.law.S, prob.law.k_s
+
+
+def _dense(Bf, k):  # noqa: ANN001, ANN202
+    return (Bf.T @ (Bf.multiply(k[:, None]))).toarray()
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_solve_and_inertia_against_dense(system) -> None:  # noqa: ANN001
+    Bf, S, k_s = system
+    rng = np.random.default_rng(1)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=60, method="superlu")
+    x = rng.standard_normal(Bf.shape[1])
+    k = S.copy()
+    assert ft.prepare(k) == 0 and ft.W.size == 0  # the reference itself
+    assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, k), x)) <= RTOL
+    seen_negative = False
+    for n_soft in (1, 5, 12, 30):
+        k = S.copy()
+        soft = rng.choice(S.size, n_soft, replace=False)
+        k[soft] = k_s[soft]  # softening struts: negative tangents
+        Kd = _dense(Bf, k)
+        n_neg = int(np.count_nonzero(np.linalg.eigvalsh(Kd) < 0))
+        seen_negative |= n_neg > 0
+        got = ft.prepare(k)
+        assert got == n_neg
+        assert set(ft.W.tolist()) == set(soft.tolist())
+        assert _rel(ft.solve(x), np.linalg.solve(Kd, x)) <= RTOL
+        assert _rel(ft.solve_drive(x), np.linalg.solve(Kd, x)) <= RTOL
+    assert seen_negative  # the inertia count was tested on an indefinite face too
+    assert ft.counters.n_factorizations == 1  # 60 columns held all 48 changes above
+
+
+def test_refactor_when_the_rank_is_exceeded_and_unavailable_when_indefinite(system) -> None:  # noqa: ANN001
+    Bf, S, k_s = system
+    rng = np.random.default_rng(2)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=6, method="superlu")
+    x = rng.standard_normal(Bf.shape[1])
+    assert ft.prepare(S) == 0  # the first reference
+    k = S.copy()
+    k[rng.choice(S.size, 10, replace=False)] *= 0.5  # 10 > 6 changed struts: a new reference
+    assert ft.prepare(k) == 0
+    assert ft.counters.n_factorizations == 2 and ft.W.size == 0
+    assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, k), x)) <= RTOL
+    # so many softening struts that the tangent is indefinite: it cannot be a reference
+    k_bad = np.where(rng.random(S.size) < 0.5, k_s, S)
+    assert np.linalg.eigvalsh(_dense(Bf, k_bad)).min() < 0
+    assert ft.prepare(k_bad) is None
+    assert ft.k_ref is None and ft.cooldown == tangent.FACE_COOLDOWN
+    for _ in range(tangent.FACE_COOLDOWN):  # no new factorization while cooling down
+        assert ft.prepare(S) is None
+    n = ft.counters.n_factorizations
+    assert ft.prepare(S) == 0 and ft.counters.n_factorizations == n + 1
+
+
+def test_dump_and_restore_give_the_same_bits(system) -> None:  # noqa: ANN001
+    Bf, S, k_s = system
+    rng = np.random.default_rng(3)
+    a = FaceTangent(Bf, S, Counters(), max_rank=20, method="superlu")
+    k = S.copy()
+    soft = rng.choice(S.size, 8, replace=False)
+    k[soft[:4]] = k_s[soft[:4]]
+    a.prepare(k)
+    k[soft[4:]] = k_s[soft[4:]]
+    a.prepare(k)
+    b = FaceTangent(Bf, S, Counters(), max_rank=20, method="superlu")
+    b.restore(*a.dump())
+    x = rng.standard_normal(Bf.shape[1])
+    k[soft[0]] = S[soft[0]]  # back to the reference on one of them
+    assert a.prepare(k) == b.prepare(k)
+    assert np.array_equal(a.solve(x), b.solve(x))
+    assert np.array_equal(a.members, b.members)
+
+
+def test_face_guess_option_is_checked() -> None:
+    with pytest.raises(ValueError, match="face_guess: expected 'auto', 'on' or 'off', got 'yes'"):
+        SolverOptions(face_guess="yes")
+
+
+def test_fast_increments_equal_the_complementarity_problem(spec, monkeypatch) -> None:  # noqa: ANN001
+    """Every increment the fast path takes is solved again by the kink-space LCP from the same
+    state: the same face and the same rates."""
+    orig = EventDriver._increment
+    checked = []
+
+    def both(self, *args):  # noqa: ANN001, ANN002, ANN202
+        n = self.n_face
+        inc = orig(self, *args)
+        if self.n_face > n:  # the fast path took it: the LCP from the same state
+            ref = orig(self, *args[:-1], None)
+            assert ref is not None and inc is not None
+            assert np.array_equal(inc.kinks, ref.kinks)
+            assert np.array_equal(inc.active, ref.active)
+            scale = float(np.abs(ref.rates).max())
+            # two solves of one linear system by different factorizations (Woodbury on a
+            # tangent reference, Woodbury on the base): round-off of the condition numbers
+            assert float(np.abs(inc.rates - ref.rates).max()) <= 1e-9 * scale
+            assert inc.stable and ref.stable
+            checked.append(inc.active.sum())
+        return inc
+
+    monkeypatch.setattr(EventDriver, "_increment", both)
+    result = partfrac.run(spec, face_guess="on")
+    assert result.status == "completed"
+    assert len(checked) >= 0.9 * result.counters["face_increments"] > 50
+    assert max(checked) > 1  # faces with several softening struts, not only the first
+
+
+def test_fast_path_run_equals_the_lcp_run_and_resumes_bit_for_bit(spec, tmp_path) -> None:  # noqa: ANN001
+    from partfrac.io.checkpoint import CheckpointWriter, read_checkpoint
+
+    on = partfrac.run(spec, face_guess="on")
+    off = partfrac.run(spec, face_guess="off")
+    assert on.status == off.status == "completed"
+    assert off.counters["face_increments"] == 0
+    # both paths fell back to the LCP somewhere (post-peak) and took most increments fast
+    assert on.counters["lcp_increments"] >= 1
+    assert on.counters["face_increments"] >= 0.8 * on.history.n_steps
+    # the same exact path: the same events, loads equal to round-off (1e-12 of the peak
+    # leaves a margin of 25 over the 4e-14 measured)
+    assert on.history.n_steps == off.history.n_steps
+    assert float(np.abs(on.P - off.P).max()) <= 1e-12 * off.peak_load
+    assert on.summary()["max_energy_balance_error"] <= 1e-12
+
+    class Stop(Exception):
+        pass
+
+    def stop_at_60(state) -> None:  # noqa: ANN001
+        if state.history.n_steps == 60:
+            raise Stop
+
+    writer = CheckpointWriter(tmp_path / "ck.npz", {})
+    with pytest.raises(Stop):
+        partfrac.run(
+            spec, face_guess="on", on_step=stop_at_60, checkpoint=writer, checkpoint_every=25
+        )
+    ck = read_checkpoint(tmp_path / "ck.npz")
+    assert ck.state.face_members.size > 0  # the face tangent's state was saved
+    resumed = partfrac.run(spec, face_guess="on", resume=ck.state)
+    assert np.array_equal(resumed.P, on.P) and np.array_equal(resumed.final_u, on.final_u)
+    assert resumed.counters["face_increments"] == on.counters["face_increments"]
+
+
+def test_a_reference_the_cholesky_refuses_is_taken_from_the_ldlt(system, monkeypatch) -> None:  # noqa: ANN001
+    """Where the (supernodal) Cholesky breaks down on a positive definite reference, the
+    simplicial LDLᵀ (or SuperLU) factors it, and only with no negative pivot."""
+    from partfrac.solvers.linear import Factorizer, SingularStiffnessError
+
+    def refuse(self, K):  # noqa: ANN001, ANN202
+        raise SingularStiffnessError("stiffness matrix is not positive definite (test)")
+
+    monkeypatch.setattr(Factorizer, "factor", refuse)
+    Bf, S, k_s = system
+    rng = np.random.default_rng(4)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=10)
+    assert ft.prepare(S) == 0
+    assert ft.F is not None and ft.F.method in ("cholmod-ldl", "superlu") and not ft.ghosted
+    x = rng.standard_normal(Bf.shape[1])
+    assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, S), x)) <= RTOL
+    k_bad = np.where(rng.random(S.size) < 0.5, k_s, S)  # indefinite: refused as a reference
+    ft2 = FaceTangent(Bf, S, Counters(), max_rank=10)
+    assert ft2.prepare(k_bad) is None and ft2.F is None
