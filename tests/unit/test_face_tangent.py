@@ -200,3 +200,29 @@ def test_a_reference_the_cholesky_refuses_is_taken_from_the_ldlt(system, monkeyp
     k_bad = np.where(rng.random(S.size) < 0.5, k_s, S)  # indefinite: refused as a reference
     ft2 = FaceTangent(Bf, S, Counters(), max_rank=10)
     assert ft2.prepare(k_bad) is None and ft2.F is None
+
+
+def test_the_fast_path_backs_off_where_it_keeps_missing(spec, monkeypatch) -> None:  # noqa: ANN001
+    """A fast path that never finds a face is tried at increments 0, 2, 5, 10, 19, ...
+    (skips of 1, 2, 4, ... up to FACE_BACKOFF_MAX after each miss): the run is then the LCP's."""
+    from partfrac.solvers import events
+
+    tried = []
+
+    def never(self, *args):  # noqa: ANN001, ANN002, ANN202
+        tried.append(self.n_face_missed)  # increments before this one (all by the LCP)
+        return None
+
+    monkeypatch.setattr(EventDriver, "_face_increment", never)
+    monkeypatch.setattr(events, "FACE_BACKOFF_MAX", 8)
+    result = partfrac.run(spec, face_guess="on")
+    n = int(result.counters["lcp_increments"])
+    assert result.counters["face_increments"] == 0 and n > 50
+    expected, at, skip = [], 0, 1
+    while at < n:
+        expected.append(at)
+        at += skip + 1
+        skip = min(2 * skip, 8)
+    assert tried == expected
+    off = partfrac.run(spec, face_guess="off")
+    assert np.array_equal(result.P, off.P)  # the same LCP path, bit for bit

@@ -122,16 +122,29 @@ def snapback_bar():
     return bar(51, Matrix(G_f=0.004))
 
 
+@pytest.mark.parametrize("face_guess", ["off", "on"])
 @pytest.mark.parametrize("max_step", [None, 3e-4])
-def test_snapback_is_followed(max_step: float | None) -> None:
+def test_snapback_is_followed(max_step: float | None, face_guess: str) -> None:
+    """Through the snapback by the kink-space LCP (``off``) and by the fast path (``on``:
+    the snapback branch taken from the face's tangent with one negative eigenvalue)."""
     prob = snapback_bar()
     law = prob.law
     P_w, u_p, _, c, _ = constants(law)
     assert c > 0
     # Stop by displacement (1.5 u_p) or at a vanishing load. (The load rule alone, e.g. 1 %,
     # is judged by step order, so it also fires after this snapback.)
-    options = SolverOptions(stop_fraction=1e-12, max_step=max_step, max_displacement=1.5 * u_p)
-    out = EventDriver(prob, options).run()
+    options = SolverOptions(
+        stop_fraction=1e-12,
+        max_step=max_step,
+        max_displacement=1.5 * u_p,
+        face_guess=face_guess,
+    )
+    drv = EventDriver(prob, options)
+    out = drv.run()
+    if face_guess == "on":  # the snapback branch itself (u decreasing) came from the fast path
+        assert drv.n_face > 0
+    else:
+        assert drv.n_face == 0
     assert out.status == "completed", out.message
     check_common(prob, out)
     h = out.history

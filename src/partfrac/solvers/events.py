@@ -81,6 +81,11 @@ FACE_PIVOTS = 8
 #: A kink strut's rate contradicts its side beyond this share of the largest strut rate
 #: (the same threshold below which the driver counts a strut as not moving).
 FACE_RATE_TOL = 1e-10
+#: After a miss of the fast path the next increment goes straight to the LCP, after two
+#: misses in a row the next two, and so on, doubling up to this many (a hit resets it): where
+#: the guesses keep failing (3D 1A after its peak) their solves and refactors are not paid
+#: on top of the LCP's.
+FACE_BACKOFF_MAX = 64
 #: Per strut: at-kink flag, branch and tangent on the right and on the left of the point, and
 #: the soft side (+1 right, -1 left), as ``_increment`` evaluates them
 _Sides = tuple[
@@ -141,12 +146,13 @@ class SolverOptions:
         stop there with status ``no_increment``.
     face_guess
         ``auto`` (the default: on where the low-rank tangent applies its kink columns through
-        the factor, i.e. every 3D specimen), ``on`` or ``off``. The fast path of an increment
-        (:meth:`EventDriver._face_increment`): guess each kink strut's side from the way it
-        was moving, solve once with the tangent of that face
+        the factor, i.e. every 3D specimen, while no strut is open), ``on`` or ``off``. The
+        fast path of an increment (:meth:`EventDriver._face_increment`): guess each kink
+        strut's side from the way it was moving, solve once with the tangent of that face
         (:class:`~partfrac.solvers.tangent.FaceTangent`), flip the kinks whose rates
         contradict the guess, and fall back to the kink-space complementarity problem only
-        where that does not give a consistent face with a positive definite tangent.
+        where that does not give a consistent face with a positive definite tangent (or one
+        negative eigenvalue and a snapback).
     """
 
     stop_fraction: float = 0.1
@@ -288,7 +294,9 @@ class EventDriver:
             else None
         )
         self.n_face = 0  # increments taken by the fast path
-        self.n_face_missed = 0  # increments it left to the complementarity problem
+        self.n_face_missed = 0  # increments left to the complementarity problem (missed, skipped)
+        self.face_skip = 0  # increments left before the fast path is tried again
+        self.face_backoff = 1  # the next skip after a miss (doubled per miss in a row)
         #: LCP face factors kept across increments (saved in checkpoints)
         self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
@@ -435,6 +443,7 @@ class EventDriver:
         f_drive: FloatArray,
         rate_sign: NDArray[np.int8],
         drive_control: bool = True,
+        allow_snap: bool = False,
     ) -> _Increment | None:
         """The fast path of an increment (under the load-point control, or releasing brittle
         struts where ``drive_control`` is false, as in :meth:`_increment`): the face guessed from
@@ -452,6 +461,7 @@ class EventDriver:
         face = self.face
         assert face is not None
         soft_side = sides[5]
+        snap = allow_snap and drive_control
         bc = self.bc if drive_control else np.zeros_like(self.bc)
         sig = soft_side[kinks].astype(np.float64)
         guess = rate_sign[kinks] == soft_side[kinks]
@@ -460,12 +470,20 @@ class EventDriver:
             k_t = k_base.copy()
             k_t[kinks[guess]] -= c[kinks[guess]]
             n_neg = face.prepare(k_t)
-            if n_neg is None or n_neg > 0:
+            if n_neg is None or n_neg > (1 if snap else 0):
                 return None
             rhs = f_drive - self.BfT @ (k_t * bc)
             vf = face.solve_drive(rhs)
             Bv = self.Bf @ vf
             r = Bv + bc
+            mu = 1.0
+            if n_neg == 1:
+                # one negative eigenvalue: the face goes on only under decreasing control
+                # (a snapback), if its soft kinks then open: Σ z > 0, as solve_indirect asks
+                if float(np.sum((c[kinks] * sig * r[kinks])[guess])) >= 0.0:
+                    return None  # opening under increasing control: an unstable branch
+                mu = -1.0
+                vf, Bv, r = -vf, -Bv, -r
             rk = sig * r[kinks]
             tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
             bad = np.flatnonzero(np.where(guess, rk < -tol, rk > tol))
@@ -478,15 +496,16 @@ class EventDriver:
                 guess[bad[0]] = ~guess[bad[0]]
         else:
             return None
-        res = rhs - self.BfT @ (k_t * Bv)
-        if face.ghosted or not self._refined_enough(exact, res, 1.0, k_t, Bv, bc, f_drive):
+        res = mu * rhs - self.BfT @ (k_t * Bv)
+        if face.ghosted or not self._refined_enough(exact, res, mu, k_t, Bv, bc, f_drive):
             vf = vf + face.solve(res)
-            r = self.Bf @ vf + bc
-        face.accept(k_t)
+            r = self.Bf @ vf + mu * bc
+        if mu > 0:
+            face.accept(k_t)  # positive definite: fit to be the next reference
         side, branch, k = self._branches(r, kinks, guess, sides)
         return _Increment(
-            1,
-            self._full(vf, 1.0 if drive_control else 0.0),
+            int(mu),
+            self._full(vf, mu if drive_control else 0.0),
             r,
             branch,
             k,
@@ -497,6 +516,8 @@ class EventDriver:
             None,
             sig,
             None,
+            True,
+            mu,
             solve=face.solve,
         )
 
@@ -531,13 +552,22 @@ class EventDriver:
         c = np.abs(k_p - k_m)
         kinks = np.flatnonzero(flag & (c > 0))
         sides = (flag, br_p, br_m, k_p, k_m, soft_side)
-        if self.face is not None and gauge is None and rate_sign is not None:
-            fast = self._face_increment(
-                k_base, c, kinks, sides, exact, f_drive, rate_sign, drive_control
-            )
-            if fast is not None:
-                self.n_face += 1
-                return fast
+        # auto: only while no strut is open (before the crack forms: thousands of kinks, the
+        # guesses nearly always right); after, the guesses miss more often and the LCP is small
+        use_face = self.options.face_guess == "on" or exact
+        if self.face is not None and use_face and gauge is None and rate_sign is not None:
+            if self.face_skip > 0:  # backing off after misses
+                self.face_skip -= 1
+            else:
+                fast = self._face_increment(
+                    k_base, c, kinks, sides, exact, f_drive, rate_sign, drive_control, allow_snap
+                )
+                if fast is not None:
+                    self.n_face += 1
+                    self.face_backoff = 1
+                    return fast
+                self.face_skip = self.face_backoff
+                self.face_backoff = min(2 * self.face_backoff, FACE_BACKOFF_MAX)
             self.n_face_missed += 1
         F = self.tangent.base(k_base)
         bc = self.bc if drive_control else np.zeros_like(self.bc)
@@ -972,6 +1002,7 @@ class EventDriver:
                 resume.face_good,
             )
             self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
+            self.face_skip, self.face_backoff = resume.face_skip, resume.face_backoff
         if (
             resume is not None
             and resume.s_ref is not None
@@ -1077,6 +1108,7 @@ class EventDriver:
                 st.face_good,
             ) = self.face.dump()
         st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
+        st.face_skip, st.face_backoff = self.face_skip, self.face_backoff
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
         self,
@@ -1340,6 +1372,8 @@ class DriverState:
     face_good: FloatArray = field(default_factory=lambda: np.zeros(0))
     n_face: int = 0
     n_face_missed: int = 0
+    face_skip: int = 0
+    face_backoff: int = 1
     # the finite-step driver (partfrac.solvers.steps)
     u_first: float = 0.0  # load-point displacement at the first strength, mm
     step_scale: float = 1.0  # current step size over the nominal one
