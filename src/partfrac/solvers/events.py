@@ -146,7 +146,7 @@ class SolverOptions:
         stop there with status ``no_increment``.
     face_guess
         ``auto`` (the default: on where the low-rank tangent applies its kink columns through
-        the factor, i.e. every 3D specimen, while no strut is open), ``on`` or ``off``. The
+        the factor, i.e. every 3D specimen), ``on`` or ``off``. The
         fast path of an increment (:meth:`EventDriver._face_increment`): guess each kink
         strut's side from the way it was moving, solve once with the tangent of that face
         (:class:`~partfrac.solvers.tangent.FaceTangent`), flip the kinks whose rates
@@ -466,9 +466,12 @@ class EventDriver:
         sig = soft_side[kinks].astype(np.float64)
         guess = rate_sign[kinks] == soft_side[kinks]
         best = kinks.size + 1
+        # the law's own tangent on each kink's soft side (not k_base − c, which rounds
+        # differently): faces the LCP accepted (FaceTangent.accept) compare equal to these
+        k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
         for _ in range(FACE_PIVOTS):
             k_t = k_base.copy()
-            k_t[kinks[guess]] -= c[kinks[guess]]
+            k_t[kinks[guess]] = k_soft[guess]
             n_neg = face.prepare(k_t)
             if n_neg is None or n_neg > (1 if snap else 0):
                 return None
@@ -552,10 +555,7 @@ class EventDriver:
         c = np.abs(k_p - k_m)
         kinks = np.flatnonzero(flag & (c > 0))
         sides = (flag, br_p, br_m, k_p, k_m, soft_side)
-        # auto: only while no strut is open (before the crack forms: thousands of kinks, the
-        # guesses nearly always right); after, the guesses miss more often and the LCP is small
-        use_face = self.options.face_guess == "on" or exact
-        if self.face is not None and use_face and gauge is None and rate_sign is not None:
+        if self.face is not None and gauge is None and rate_sign is not None:
             if self.face_skip > 0:  # backing off after misses
                 self.face_skip -= 1
             else:
