@@ -108,3 +108,51 @@ def test_unstable_when_only_a_negative_face_solves() -> None:
     assert sol.status == "ok" and sol.z[0] == 0.0
     sols = enumerate_all(np.array([[-1.0]]), np.array([1.0]))
     assert sorted((float(z[0]), st) for z, st in sols) == [(0.0, True), (1.0, False)]
+
+
+def test_an_indefinite_face_is_left_along_its_negative_curvature() -> None:
+    """Warm-started on the face {0}, the most negative gradient frees index 1 and the face
+    {0, 1} is indefinite (eigenvalues 3 and −1). Along its negative curvature z₀ falls to
+    zero at t = 1/2 and leaves; the face {1} is positive definite and solves the problem:
+    z = (0, 3), y₀ = 5, the one stable solution (the oracle's). Before session 7 this warm
+    start gave up ("unstable") and only a restart from z = 0 found it."""
+    M = np.array([[1.0, 2.0], [2.0, 1.0]])
+    q = np.array([-1.0, -3.0])
+    sol = solve_stable(M, q, initial=np.array([True, False]))
+    assert sol.status == "ok"
+    assert sol.active.tolist() == [False, True]
+    assert sol.z[0] == 0.0 and sol.z[1] == pytest.approx(3.0, rel=1e-15)
+    stable = [z for z, st in enumerate_all(M, q) if st]
+    assert len(stable) == 1 and np.abs(stable[0] - sol.z).max() <= 1e-14
+
+
+def test_warm_started_solutions_against_the_oracle(monkeypatch) -> None:  # noqa: ANN001
+    """From random warm faces, every solution solve_stable returns is a stable LCP solution
+    the oracle lists; where the method without the negative-curvature step (which gave up at
+    the first indefinite face) solved a problem, the new one gives the same solution bit for
+    bit (the step is only taken where the old one stopped), and it solves some more."""
+    from partfrac.solvers import complementarity
+
+    def never(*args):  # noqa: ANN002, ANN202
+        return None
+
+    gained = 0
+    for n_negative in (-1, 1, 2):
+        rng = np.random.default_rng(50 + n_negative)
+        for _ in range(200):
+            n = int(rng.integers(3, 8))
+            M, q = random_problem(rng, n, n_negative)
+            initial = rng.random(n) < 0.5
+            sol = solve_stable(M, q, initial=initial)
+            with monkeypatch.context() as mp:
+                mp.setattr(complementarity, "_negative_curvature_step", never)
+                old = solve_stable(M, q, initial=initial)
+            if old.status == "ok":
+                assert sol.status == "ok" and np.array_equal(sol.z, old.z)
+            if sol.status != "ok":
+                continue
+            check_solution(M, q, sol.z, sol.active)
+            stable = [z for z, st in enumerate_all(M, q) if st]
+            assert min(np.abs(sol.z - z).max() for z in stable) <= 1e-8
+            gained += old.status != "ok"
+    assert gained >= 1  # measured 1 of 600 on these seeds: the step is rare on random M

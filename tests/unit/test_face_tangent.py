@@ -118,14 +118,19 @@ def test_face_guess_option_is_checked() -> None:
 
 
 def test_fast_increments_equal_the_complementarity_problem(spec, monkeypatch) -> None:  # noqa: ANN001
-    """Every increment the fast path takes is solved again by the kink-space LCP from the same
-    state: the same face and the same rates."""
+    """Every increment the fast path takes (by its guesses or by its active-set search) is
+    solved again by the kink-space LCP from the same state: the same face and the same
+    rates."""
     orig = EventDriver._increment
     checked = []
 
+    searched = []
+
     def both(self, *args):  # noqa: ANN001, ANN002, ANN202
-        n = self.n_face
+        n, n_active = self.n_face, self.n_face_active
         inc = orig(self, *args)
+        if self.n_face_active > n_active:
+            searched.append(self.n_face)
         if self.n_face > n:  # the fast path took it: the LCP from the same state
             ref = orig(self, *args[:-1], None)
             assert ref is not None and inc is not None
@@ -144,6 +149,8 @@ def test_fast_increments_equal_the_complementarity_problem(spec, monkeypatch) ->
     assert result.status == "completed"
     assert len(checked) >= 0.9 * result.counters["face_increments"] > 50
     assert max(checked) > 1  # faces with several softening struts, not only the first
+    # among them faces found by the active-set search, where the guesses failed
+    assert len(searched) >= 1 and result.counters["face_active_increments"] == len(searched)
 
 
 def test_fast_path_run_equals_the_lcp_run_and_resumes_bit_for_bit(spec, tmp_path) -> None:  # noqa: ANN001
@@ -153,8 +160,9 @@ def test_fast_path_run_equals_the_lcp_run_and_resumes_bit_for_bit(spec, tmp_path
     off = partfrac.run(spec, face_guess="off")
     assert on.status == off.status == "completed"
     assert off.counters["face_increments"] == 0
-    # both paths fell back to the LCP somewhere (post-peak) and took most increments fast
-    assert on.counters["lcp_increments"] >= 1
+    # the fast path took most increments, some of them (post-peak, where the guessed faces
+    # fail) by its active-set search; before that search existed they went to the LCP
+    assert on.counters["face_active_increments"] >= 1
     assert on.counters["face_increments"] >= 0.8 * on.history.n_steps
     # the same exact path: the same events, loads equal to round-off (1e-12 of the peak
     # leaves a margin of 25 over the 4e-14 measured)

@@ -107,6 +107,10 @@ def solve(
             "n_solves": out.n_solves,
             "n_releases": out.n_releases,
             "wall_time": wall,
-            **{k: out.stats[k] for k in ("face_increments", "lcp_increments") if k in out.stats},
+            **{
+                k: out.stats[k]
+                for k in ("face_increments", "lcp_increments", "face_active_increments")
+                if k in out.stats
+            },
         },
     )

@@ -12,7 +12,9 @@ is on its soft side; ``y_e > 0`` that it stays on its base side. The increment i
 (the tangent ``K_b − B_Aᵀ C_A B_A`` positive definite) iff ``M_AA`` is (Haynsworth inertia).
 
 :func:`solve_stable` finds a stable solution by a primal active-set method on
-``min ½ zᵀ M z + qᵀ z, z ≥ 0`` that keeps ``M_AA`` positive definite; :func:`enumerate_all`
+``min ½ zᵀ M z + qᵀ z, z ≥ 0`` that keeps ``M_AA`` positive definite (where a new index
+would make it indefinite, it follows the face's negative curvature until another index
+leaves); :func:`enumerate_all`
 is the slow, obvious oracle (every subset) for the tests. Given a :class:`FaceFactors`, the
 Cholesky factor of the face block is kept across calls, grown by a row per added index and
 shrunk by a rank-1 update of its trailing block per removed one (:func:`chol_rank1`), and
@@ -482,6 +484,56 @@ def _warm_start(
     return None
 
 
+def _negative_curvature_step(
+    M: Matrix,
+    z: FloatArray,
+    active: NDArray[np.bool_],
+    j: int,
+    faces: FaceFactors | None,
+) -> tuple[FloatArray, tuple[NDArray[np.int64], Any] | None] | None:
+    """One step of the inertia-controlling active-set method where freeing ``j`` makes the
+    face ``F = P ∪ {j}`` indefinite (``M_PP`` positive definite, the gradient zero on ``P``
+    and negative at ``j``).
+
+    Along ``d`` (``d_j = 1``, ``d_P = −M_PP⁻¹ M_Pj``) the gradient on ``P`` stays zero and
+    the objective ``½ zᵀMz + qᵀz`` falls as ``t g_j + ½ s t²`` with the curvature
+    ``s = M_jj − M_jP M_PP⁻¹ M_Pj ≤ 0`` (the Schur complement: ``F`` is indefinite), so it
+    falls without bound until a component of ``z_P`` reaches zero. That index leaves the face
+    (``active`` is updated in place); by interlacing the face left has at most one negative
+    eigenvalue, and the caller tries it again. Returns the new ``z`` and the factor of
+    ``M_PP``, or None where nothing blocks (the descent is unbounded: no stable solution this
+    way) or the curvature is not negative after all (round-off at a singular face).
+    """
+    A = np.flatnonzero(active)
+    P = A[A != j]
+    col = _column(M, P, j)
+    chol: tuple[NDArray[np.int64], Any] | None = None
+    if P.size:
+        fs = _face_solve(M, P, col, faces)
+        if fs is None:
+            return None  # M_PP not positive definite either: not the case this step treats
+        dP = -fs[0]
+        chol = (P, fs[1])
+    else:
+        dP = np.zeros(0)
+    s = _entry(M, j) + float(col @ dP)
+    if not s <= 0.0:
+        return None
+    dec = dP < 0
+    if not dec.any():
+        return None
+    cur = z[P]
+    ratios = np.where(dec, cur / np.where(dec, -dP, 1.0), np.inf)
+    k = int(np.argmin(ratios))
+    t = float(max(ratios[k], 0.0))
+    out = z.copy()
+    out[P] = np.maximum(cur + t * dP, 0.0)
+    out[j] = z[j] + t
+    out[P[k]] = 0.0
+    active[P[k]] = False
+    return out, chol
+
+
 def solve_stable(
     M: Matrix,
     q: FloatArray,
@@ -493,10 +545,15 @@ def solve_stable(
 ) -> LCPSolution:
     """A solution of ``z ≥ 0, Mz + q ≥ 0, zᵀ(Mz + q) = 0`` with ``M_AA`` positive definite.
 
-    ``tol`` is relative to the largest |q|. Returns status ``"unstable"`` when the active set
-    that the complementarity demands cannot be made positive definite (the increment has no
-    stable solution: a snapback or an unstable bifurcation under this control). ``faces``
-    (bound to ``M``) keeps the face factors across calls (see :class:`FaceFactors`).
+    A primal active-set method on ``min ½ zᵀMz + qᵀz, z ≥ 0`` (warm-started from the face
+    ``initial``) that controls the inertia of the face: where freeing the most negative
+    gradient component ``j`` makes the face indefinite, it descends along the face's
+    negative curvature until another component reaches zero and leaves the face
+    (:func:`_negative_curvature_step`; before session 7 it gave up there, and the caller
+    restarted from ``z = 0``). ``tol`` is relative to the largest |q|. Returns status
+    ``"unstable"`` when that descent is unbounded (no stable solution on this way: a snapback
+    or an unstable bifurcation under this control). ``faces`` (bound to ``M``) keeps the face
+    factors across calls (see :class:`FaceFactors`).
     """
     n = q.shape[0]
     z = np.zeros(n)
@@ -523,7 +580,13 @@ def solve_stable(
             A = np.flatnonzero(active)
             fs = _face_solve(M, A, -q[A], faces)
             if fs is None:
-                return LCPSolution(z, active, "unstable")
+                # the face with j is not positive definite: descend along its negative
+                # curvature until a component of the rest of it reaches zero (inertia control)
+                step = _negative_curvature_step(M, z, active, j, faces)
+                if step is None:
+                    return LCPSolution(z, active, "unstable")
+                z, chol = step
+                continue
             zA, chol = fs[0], (A, fs[1])
             if np.all(zA >= -ztol):
                 z = np.zeros(n)

@@ -78,6 +78,9 @@ CHATTER_JUMP = 50
 #: The fast path of an increment (``EventDriver._face_increment``): solves with guessed faces
 #: before it leaves the increment to the kink-space complementarity problem.
 FACE_PIVOTS = 8
+#: Where the guessed faces fail, the fast path's inertia-controlled active-set search
+#: (``EventDriver._face_active_set``) changes the face at most this many times.
+FACE_ACTIVE_MAX = 64
 #: A kink strut's rate contradicts its side beyond this share of the largest strut rate
 #: (the same threshold below which the driver counts a strut as not moving).
 FACE_RATE_TOL = 1e-10
@@ -295,6 +298,7 @@ class EventDriver:
         )
         self.n_face = 0  # increments taken by the fast path
         self.n_face_missed = 0  # increments left to the complementarity problem (missed, skipped)
+        self.n_face_active = 0  # of the fast ones, found by the active-set search
         self.face_skip = 0  # increments left before the fast path is tried again
         self.face_backoff = 1  # the next skip after a miss (doubled per miss in a row)
         #: LCP face factors kept across increments (saved in checkpoints)
@@ -444,6 +448,7 @@ class EventDriver:
         rate_sign: NDArray[np.int8],
         drive_control: bool = True,
         allow_snap: bool = False,
+        start: NDArray[np.bool_] | None = None,
     ) -> _Increment | None:
         """The fast path of an increment (under the load-point control, or releasing brittle
         struts where ``drive_control`` is false, as in :meth:`_increment`): the face guessed from
@@ -455,8 +460,11 @@ class EventDriver:
         The result is the increment the complementarity problem would give wherever the kink
         matrix is positive definite (its solution is then unique): a face is accepted only
         with every rate consistent and a positive definite tangent, which is the LCP's
-        stability condition (``M_AA`` positive definite, by Haynsworth). None where no such
-        face is found: the caller solves the kink-space problem.
+        stability condition (``M_AA`` positive definite, by Haynsworth). Where the guesses
+        fail (an indefinite face that is no snapback, or pivots used up), the
+        inertia-controlled active-set search from the face ``start`` (per kink: the last
+        increment's soft struts) is tried (:meth:`_face_active_set`). None where neither
+        finds a face: the caller solves the kink-space problem.
         """
         face = self.face
         assert face is not None
@@ -469,12 +477,22 @@ class EventDriver:
         # the law's own tangent on each kink's soft side (not k_base − c, which rounds
         # differently): faces the LCP accepted (FaceTangent.accept) compare equal to these
         k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
+
+        def search() -> _Increment | None:
+            if start is None:
+                return None
+            return self._face_active_set(
+                k_base, c, kinks, sides, exact, f_drive, start, drive_control
+            )
+
         for _ in range(FACE_PIVOTS):
             k_t = k_base.copy()
             k_t[kinks[guess]] = k_soft[guess]
             n_neg = face.prepare(k_t)
-            if n_neg is None or n_neg > (1 if snap else 0):
+            if n_neg is None:
                 return None
+            if n_neg > (1 if snap else 0):
+                return search()
             rhs = f_drive - self.BfT @ (k_t * bc)
             vf = face.solve_drive(rhs)
             Bv = self.Bf @ vf
@@ -484,7 +502,7 @@ class EventDriver:
                 # one negative eigenvalue: the face goes on only under decreasing control
                 # (a snapback), if its soft kinks then open: Σ z > 0, as solve_indirect asks
                 if float(np.sum((c[kinks] * sig * r[kinks])[guess])) >= 0.0:
-                    return None  # opening under increasing control: an unstable branch
+                    return search()  # opening under increasing control: an unstable branch
                 mu = -1.0
                 vf, Bv, r = -vf, -Bv, -r
             rk = sig * r[kinks]
@@ -498,7 +516,169 @@ class EventDriver:
             else:
                 guess[bad[0]] = ~guess[bad[0]]
         else:
-            return None
+            return search()
+        return self._face_result(
+            k_t, rhs, vf, Bv, mu, exact, bc, f_drive, kinks, guess, sig, sides, drive_control
+        )
+
+    def _face_active_set(
+        self,
+        k_base: FloatArray,
+        c: FloatArray,
+        kinks: IntArray,
+        sides: _Sides,
+        exact: bool,
+        f_drive: FloatArray,
+        start: NDArray[np.bool_],
+        drive_control: bool,
+    ) -> _Increment | None:
+        """A stable increment under increasing drive by the inertia-controlled primal
+        active-set method of :func:`partfrac.solvers.complementarity.solve_stable`, carried
+        out with face tangents instead of the kink matrix.
+
+        The kink problem's ``z`` and the displacement rates ``v`` move together along
+        segments (``v = v_b + Z Σ z`` is affine), so each point is kept as ``(z, v)``: a
+        face's minimiser is one solve with its tangent (``z_e = c_e σ_e r_e`` on the face);
+        the direction that frees ``j`` with the rest of the face ``P`` kept stationary is
+        ``w = K_P⁻¹ B_jᵀ σ_j`` (``z_e`` changing by ``c_e σ_e (B w)_e`` on ``P``) with the
+        curvature ``s = 1/c_j − σ_j (B w)_j``, the Schur complement of ``M_PP`` in the face
+        with ``j``; where that face is indefinite the search walks along ``w`` until a
+        member of ``P`` reaches ``z = 0`` and leaves (at most one negative eigenvalue
+        remains, by interlacing), where it is definite it moves to the face's minimiser with
+        the usual ratio test. It starts from the face ``start`` (the last increment's soft
+        struts), dropping members that would unload until its minimiser is feasible. The
+        result is accepted only as a stable consistent face (the same test as the guesses').
+        None where the start is not positive definite, the face tangent is unavailable, the
+        descent is unbounded, or :data:`FACE_ACTIVE_MAX` face changes do not end it.
+        """
+        face = self.face
+        assert face is not None
+        soft_side = sides[5]
+        bc = self.bc if drive_control else np.zeros_like(self.bc)
+        sig = soft_side[kinks].astype(np.float64)
+        ck = c[kinks]
+        k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
+
+        def tangent(on: NDArray[np.bool_]) -> FloatArray:
+            k_t = k_base.copy()
+            k_t[kinks[on]] = k_soft[on]
+            return k_t
+
+        def minimiser(
+            on: NDArray[np.bool_],
+        ) -> tuple[int | None, FloatArray, FloatArray, FloatArray]:
+            k_t = tangent(on)
+            n_neg = face.prepare(k_t)
+            if n_neg != 0:
+                return n_neg, np.zeros(0), np.zeros(0), np.zeros(0)
+            vf = face.solve_drive(f_drive - self.BfT @ (k_t * bc))
+            rk = (self.Bf @ vf)[kinks] + bc[kinks]
+            return 0, vf, rk, np.where(on, ck * sig * rk, 0.0)
+
+        on = start.copy()
+        changes = 0
+        while True:  # a feasible start: members that would unload leave
+            n_neg, v, rk, z = minimiser(on)
+            if n_neg != 0:
+                return None
+            tol = FACE_RATE_TOL * max(float(np.abs(rk).max(initial=0.0)), 1e-300)
+            neg = on & (z < -tol * ck)
+            if not neg.any():
+                break
+            on[neg] = False
+            changes += 1
+            if changes > FACE_ACTIVE_MAX:
+                return None
+        while changes <= FACE_ACTIVE_MAX:
+            y = -sig * rk  # off the face: ≥ 0 where the kink stays on its stiff side
+            cand = np.flatnonzero(~on & (y < -tol))
+            if cand.size == 0:
+                k_t = tangent(on)  # the face last prepared: its minimiser is (z, v)
+                rhs = f_drive - self.BfT @ (k_t * bc)
+                self.n_face_active += 1
+                return self._face_result(
+                    k_t,
+                    rhs,
+                    v,
+                    self.Bf @ v,
+                    1.0,
+                    exact,
+                    bc,
+                    f_drive,
+                    kinks,
+                    on,
+                    sig,
+                    sides,
+                    drive_control,
+                )
+            j = int(cand[np.argmin(y[cand])])
+            on[j] = True
+            while changes <= FACE_ACTIVE_MAX:
+                changes += 1
+                n_neg, vF, rF, zF = minimiser(on)
+                if n_neg is None or n_neg > 1:
+                    return None
+                if n_neg == 0:
+                    if not np.any(on & (zF < -tol * ck)):
+                        v, rk, z = vF, rF, zF
+                        tol = FACE_RATE_TOL * max(float(np.abs(rk).max(initial=0.0)), 1e-300)
+                        break
+                    d = zF - z  # towards the minimiser until a member reaches zero
+                    dec = on & (d < 0)
+                    ratios = np.where(dec, z / np.where(dec, -d, 1.0), np.inf)
+                    kb = int(np.argmin(ratios))
+                    alpha = float(min(max(ratios[kb], 0.0), 1.0))
+                    v = v + alpha * (vF - v)
+                    rk = rk + alpha * (rF - rk)
+                    z = np.where(on, np.maximum(z + alpha * d, 0.0), 0.0)
+                else:  # indefinite with j: along the negative curvature (j stiff, P kept)
+                    P = on.copy()
+                    P[j] = False
+                    if face.prepare(tangent(P)) != 0:
+                        return None
+                    col = np.asarray(self.Bf[[int(kinks[j])]].toarray()).ravel()
+                    w = face.solve(sig[j] * col)
+                    Bw = (self.Bf @ w)[kinks]
+                    dz = np.where(P, ck * sig * Bw, 0.0)
+                    dz[j] = 1.0
+                    if not 1.0 / ck[j] - sig[j] * Bw[j] <= 0.0:
+                        return None  # the inertia and the curvature disagree (round-off)
+                    dec = P & (dz < 0)
+                    if not dec.any():
+                        return None  # an unbounded descent: no stable face this way
+                    ratios = np.where(dec, z / np.where(dec, -dz, 1.0), np.inf)
+                    kb = int(np.argmin(ratios))
+                    t = float(max(ratios[kb], 0.0))
+                    v = v + t * w
+                    rk = rk + t * Bw
+                    z = np.where(on, np.maximum(z + t * dz, 0.0), 0.0)
+                z[kb] = 0.0
+                on[kb] = False
+        return None
+
+    def _face_result(
+        self,
+        k_t: FloatArray,
+        rhs: FloatArray,
+        vf: FloatArray,
+        Bv: FloatArray,
+        mu: float,
+        exact: bool,
+        bc: FloatArray,
+        f_drive: FloatArray,
+        kinks: IntArray,
+        on: NDArray[np.bool_],
+        sig: FloatArray,
+        sides: _Sides,
+        drive_control: bool,
+    ) -> _Increment:
+        """The increment of a face found by the fast path (the face tangent prepared for
+        ``k_t``; ``vf`` its response, ``Bv = Bf vf``, per unit ``mu`` of the drive): refined
+        where needed, noted as the next reference if stable, and its branches."""
+        face = self.face
+        assert face is not None
+        guess = on
+        r = Bv + mu * bc
         res = mu * rhs - self.BfT @ (k_t * Bv)
         if face.ghosted or not self._refined_enough(exact, res, mu, k_t, Bv, bc, f_drive):
             vf = vf + face.solve(res)
@@ -560,7 +740,16 @@ class EventDriver:
                 self.face_skip -= 1
             else:
                 fast = self._face_increment(
-                    k_base, c, kinks, sides, exact, f_drive, rate_sign, drive_control, allow_snap
+                    k_base,
+                    c,
+                    kinks,
+                    sides,
+                    exact,
+                    f_drive,
+                    rate_sign,
+                    drive_control,
+                    allow_snap,
+                    last_soft[kinks],
                 )
                 if fast is not None:
                     self.n_face += 1
@@ -1002,6 +1191,7 @@ class EventDriver:
                 resume.face_good,
             )
             self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
+            self.n_face_active = resume.n_face_active
             self.face_skip, self.face_backoff = resume.face_skip, resume.face_backoff
         if (
             resume is not None
@@ -1052,6 +1242,7 @@ class EventDriver:
                 "step_at_peak": float(st.step_peak),
                 "face_increments": float(self.n_face),
                 "lcp_increments": float(self.n_face_missed),
+                "face_active_increments": float(self.n_face_active),
             },
         )
 
@@ -1108,6 +1299,7 @@ class EventDriver:
                 st.face_good,
             ) = self.face.dump()
         st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
+        st.n_face_active = self.n_face_active
         st.face_skip, st.face_backoff = self.face_skip, self.face_backoff
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
@@ -1372,6 +1564,7 @@ class DriverState:
     face_good: FloatArray = field(default_factory=lambda: np.zeros(0))
     n_face: int = 0
     n_face_missed: int = 0
+    n_face_active: int = 0  # of n_face, found by the active-set search (session 7)
     face_skip: int = 0
     face_backoff: int = 1
     # the finite-step driver (partfrac.solvers.steps)
