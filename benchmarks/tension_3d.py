@@ -220,7 +220,7 @@ def _table(rows: list[dict]) -> None:
     print("| " + " | ".join(c for c, _ in cols) + " |")
     print("|" + "---|" * len(cols))
     for r in rows:
-        print("| " + " | ".join(f.format(r.get(c, "")) for c, f in cols) + " |")
+        print("| " + " | ".join(f.format(r[c]) if c in r else "" for c, f in cols) + " |")
 
 
 def yade_comparison(n: int, seed: int, max_wall: float, work: Path) -> None:
@@ -248,6 +248,7 @@ def yade_comparison(n: int, seed: int, max_wall: float, work: Path) -> None:
     ours = _subprocess_row(
         ["--csv", str(csv), "--box", *lengths, "--stop", "0.2", "--max-wall", str(max_wall)]
     )
+    print(json.dumps(ours), flush=True)  # the row as measured, whatever the table does
     _table([ours])
     yade = shutil.which("yade")
     if yade is None:

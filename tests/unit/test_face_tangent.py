@@ -87,8 +87,10 @@ def test_refactor_when_the_rank_is_exceeded_and_unavailable_when_indefinite(syst
     assert np.linalg.eigvalsh(_dense(Bf, k_bad)).min() < 0
     assert ft.prepare(k_bad) is None
     assert ft.k_ref is None and ft.cooldown == tangent.FACE_COOLDOWN
-    for _ in range(tangent.FACE_COOLDOWN):  # no new factorization while cooling down
-        assert ft.prepare(S) is None
+    for _ in range(tangent.FACE_COOLDOWN):  # no new factorization while cooling down,
+        assert ft.prepare(S) is None and ft.prepare(S) is None  # counted in increments
+        assert ft.cool()
+    assert not ft.cool()
     n = ft.counters.n_factorizations
     assert ft.prepare(S) == 0 and ft.counters.n_factorizations == n + 1
 

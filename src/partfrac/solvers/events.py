@@ -736,7 +736,9 @@ class EventDriver:
         kinks = np.flatnonzero(flag & (c > 0))
         sides = (flag, br_p, br_m, k_p, k_m, soft_side)
         if self.face is not None and gauge is None and rate_sign is not None:
-            if self.face_skip > 0:  # backing off after misses
+            if self.face.cool():  # unavailable after a failed refactor: no miss of a guess
+                pass
+            elif self.face_skip > 0:  # backing off after misses
                 self.face_skip -= 1
             else:
                 fast = self._face_increment(

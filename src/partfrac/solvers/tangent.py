@@ -745,8 +745,9 @@ class LowRankTangent:
 #: Face tangent: refactor once more than this many struts differ from the factored one
 #: (measured on 3D 2A, see BENCHMARKS.md: a factorization costs about 90 single solves).
 FACE_MAX_RANK = 128
-#: Face tangent: after a failed refactor (the tangent not positive definite), this many calls
-#: report it unavailable before the next try.
+#: Face tangent: after a failed refactor (the tangent not positive definite), this many
+#: increments (:meth:`FaceTangent.cool`, once per increment) find it unavailable before the
+#: next try.
 FACE_COOLDOWN = 10
 #: Face tangent: largest condition number of the capacitance matrix accepted.
 FACE_MAX_COND = 1e12
@@ -776,7 +777,7 @@ class FaceTangent:
     strut that changed branch and dense work of size n_free × |W|. Once ``W`` outgrows
     ``max_rank`` the current ``k_t`` is factored as the new reference; where that fails
     (``K_t`` is not positive definite, as on a snapback) the tangent is unavailable for
-    :data:`FACE_COOLDOWN` calls.
+    :data:`FACE_COOLDOWN` increments (the driver counts them with :meth:`cool`).
 
     A reference is factored by Cholesky; where the supernodal factorization breaks down on
     a positive definite but very ill-conditioned tangent, by the simplicial LDLᵀ
@@ -899,7 +900,6 @@ class FaceTangent:
         """Make ``K(k)`` (``k`` N/mm per strut) the tangent solved with; its number of
         negative eigenvalues (0: positive definite), or None where it is unavailable."""
         if self.cooldown > 0:
-            self.cooldown -= 1
             return None
         fresh = self.k_ref is None
         if not fresh:
@@ -935,6 +935,16 @@ class FaceTangent:
             return None
         self._lu = sla.lu_factor(C, check_finite=False)
         return int(np.count_nonzero(ev > 0)) - int(np.count_nonzero(d > 0))
+
+    def cool(self) -> bool:
+        """Count one increment of the cooldown after a failed refactor: True while the
+        tangent is still unavailable (before session 7 the cooldown counted calls of
+        :meth:`prepare`, and the driver's back-off after each miss stretched its ten calls
+        over hundreds of increments: 288 of 1 000 on 3D 2A at q ≈ 6 000)."""
+        if self.cooldown > 0:
+            self.cooldown -= 1
+            return True
+        return False
 
     def accept(self, k: FloatArray) -> None:
         """Note ``k`` (of the last :meth:`prepare`, positive definite) as the tangent the next
