@@ -88,7 +88,7 @@ def test_carried_h_equals_h_solved_with_the_new_factor(solve_mode: None) -> None
 
 def test_resume_after_rebases_is_bit_for_bit(solve_mode: None) -> None:
     problem = direct_tension("3A", seed=0).problem
-    opts = SolverOptions(max_rank=4)
+    opts = SolverOptions(max_rank=4, face_guess="off")  # the LCP's low-rank H
     full = EventDriver(problem, opts).run().history.table()
     saved = {}
 

@@ -489,10 +489,8 @@ class EventDriver:
             k_t = k_base.copy()
             k_t[kinks[guess]] = k_soft[guess]
             n_neg = face.prepare(k_t)
-            if n_neg is None:
-                return None
-            if n_neg > (1 if snap else 0):
-                return search()
+            if n_neg is None or n_neg > (1 if snap else 0):
+                return search()  # unavailable for this face (too far, ill-conditioned)
             rhs = f_drive - self.BfT @ (k_t * bc)
             vf = face.solve_drive(rhs)
             Bv = self.Bf @ vf

@@ -753,8 +753,14 @@ FACE_COOLDOWN = 10
 FACE_MAX_COND = 1e12
 #: Face tangent: the guesses of one increment may differ from a fresh reference on up to this
 #: many times ``max_rank`` struts (many kinks flip at once, e.g. when a brittle strut's force
-#: is released); beyond that the increment is left to the caller.
+#: is released), or on as many as :data:`FACE_COLUMN_BYTES` of columns ``Y`` hold if that is
+#: more; beyond that the increment is left to the caller.
 FACE_GROW = 4
+#: ... the memory of those columns (n_free × 8 bytes each): at 3D 2A's peak the guesses
+#: differ on 579 struts (the softening struts outside the crack band unloading at once:
+#: 3.8 s for their columns, against minutes in the kink-space LCP); 1 GiB holds 2 150 columns
+#: there, 258 on 3D 3A (520 000 free DOF), where FACE_GROW's 512 applies.
+FACE_COLUMN_BYTES = 2**30
 
 
 class FaceTangent:
@@ -901,22 +907,29 @@ class FaceTangent:
         negative eigenvalues (0: positive definite), or None where it is unavailable."""
         if self.cooldown > 0:
             return None
+        limit = max(FACE_GROW * self.max_rank, FACE_COLUMN_BYTES // (8 * self.Bf.shape[1]))
+        # a new reference: the last accepted tangent (positive definite), not this guess;
+        # kept for the next refactor too (a snapback's faces, one negative eigenvalue,
+        # cannot be references: through one the reference stays the last stable face)
+        target = k if self.k_good is None else self.k_good
         fresh = self.k_ref is None
         if not fresh:
             assert self.k_ref is not None
             W = np.flatnonzero(k != self.k_ref)
             new = W[self.pos[W] < 0]
-            fresh = self.members.size + new.size > self.max_rank
+            if self.members.size + new.size > self.max_rank:
+                # refactor, unless the reference is that tangent already: then grow
+                fresh = not np.array_equal(target, self.k_ref)
+                if not fresh and self.members.size + new.size > limit:
+                    return None
         if fresh:
-            # a new reference: the last accepted tangent (positive definite), not this guess
-            good = self.k_good
-            self.k_good = None  # tried once
-            if not self._refactor(k if good is None else good):
+            if not self._refactor(target):
+                self.k_good = None  # not again
                 return None
             assert self.k_ref is not None
             W = np.flatnonzero(k != self.k_ref)
             new = W
-            if new.size > FACE_GROW * self.max_rank:
+            if new.size > limit:
                 return None  # far from every factored tangent: left to the caller
         self._add(new)
         self.W = W
