@@ -236,3 +236,34 @@ def test_the_fast_path_backs_off_where_it_keeps_missing(spec, monkeypatch) -> No
     assert tried == expected
     off = partfrac.run(spec, face_guess="off")
     assert np.array_equal(result.P, off.P)  # the same LCP path, bit for bit
+
+
+def test_the_reference_stays_the_last_stable_face(system, monkeypatch) -> None:  # noqa: ANN001
+    """The tangent accepted last is the reference a refactor takes, and it stays so after the
+    refactor (a snapback's faces cannot be references); where the reference already is that
+    tangent, the Woodbury set grows past max_rank instead, up to the column limit."""
+    Bf, S, k_s = system
+    rng = np.random.default_rng(5)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=6, method="superlu")
+    x = rng.standard_normal(Bf.shape[1])
+    assert ft.prepare(S) == 0
+    ft.accept(S)
+    k = S.copy()
+    k[rng.choice(S.size, 10, replace=False)] *= 0.5  # 10 > 6 changes from the reference S
+    assert ft.prepare(k) == 0
+    assert ft.counters.n_factorizations == 1 and ft.W.size == 10  # grown, not refactored
+    assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, k), x)) <= RTOL
+    ft.accept(k)
+    k2 = k.copy()
+    k2[rng.choice(S.size, 10, replace=False)] *= 0.7
+    assert ft.prepare(k2) == 0
+    assert ft.counters.n_factorizations == 2  # refactored at the accepted k ...
+    assert np.array_equal(ft.k_ref, k) and np.array_equal(ft.k_good, k)  # ... which stays
+    assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, k2), x)) <= RTOL
+    # the column limit: max(FACE_GROW · max_rank, FACE_COLUMN_BYTES / (8 n_free)) struts
+    monkeypatch.setattr(tangent, "FACE_GROW", 1)
+    monkeypatch.setattr(tangent, "FACE_COLUMN_BYTES", 0)
+    k3 = k.copy()
+    k3[rng.choice(S.size, 30, replace=False)] *= 0.9
+    assert ft.prepare(k3) is None  # 30 struts from the only reference there is: left
+    assert ft.counters.n_factorizations == 2
