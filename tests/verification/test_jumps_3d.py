@@ -106,3 +106,22 @@ def test_the_jump_eigensolve_starts_from_a_fixed_vector(monkeypatch: pytest.Monk
     assert starts, "the run made no jump"
     assert all(s.shape == starts[0].shape and np.array_equal(s, starts[0]) for s in starts)
     assert starts[0].ndim == 1 and np.isfinite(starts[0]).all()
+
+
+def test_the_jump_eigensolve_by_ldlt_lands_on_the_same_equilibria(
+    result: partfrac.Result, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Above JUMP_LDL_MIN_DOF free DOF the jump's shift-invert eigensolve factors K − σI by
+    CHOLMOD's LDLᵀ instead of scipy's SuperLU (which fills in badly on large 3D networks).
+    Forced here on the 800-sphere prism: the same directions to round-off, so the run takes
+    the same jumps and releases the same energy (1e-9 relative: the minimisations start
+    from directions equal to ~1e-15 and stop on a gradient test of 1e-9 of the loads)."""
+    import partfrac.solvers.events as events
+
+    monkeypatch.setattr(events, "JUMP_LDL_MIN_DOF", 0)
+    again = partfrac.run(direct_tension(particles=_prism_800(), dim=3))
+    assert again.status == result.status == "completed"
+    assert again.history.n_steps == result.history.n_steps
+    J, J0 = again.history.column("jump_energy"), result.history.column("jump_energy")
+    assert J0[-1] > 0 and abs(J[-1] - J0[-1]) <= 1e-9 * J0[-1]
+    assert float(np.abs(again.P - result.P).max()) <= 1e-9 * result.peak_load

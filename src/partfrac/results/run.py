@@ -109,7 +109,12 @@ def solve(
             "wall_time": wall,
             **{
                 k: out.stats[k]
-                for k in ("face_increments", "lcp_increments", "face_active_increments")
+                for k in (
+                    "face_increments",
+                    "lcp_increments",
+                    "face_active_increments",
+                    "face_unstable_increments",
+                )
                 if k in out.stats
             },
         },

@@ -79,8 +79,23 @@ CHATTER_JUMP = 50
 #: before it leaves the increment to the kink-space complementarity problem.
 FACE_PIVOTS = 8
 #: Where the guessed faces fail, the fast path's inertia-controlled active-set search
-#: (``EventDriver._face_active_set``) changes the face at most this many times.
-FACE_ACTIVE_MAX = 64
+#: (``EventDriver._face_active_set``) changes the face at most this many times (3D 2A after
+#: its peak needs more than 64: hundreds of softening struts unload in one increment).
+FACE_ACTIVE_MAX = 1024
+#: ... and where no stable face exists, its indirect search tries every side of at most this
+#: many kinks in dispute (``EventDriver._unstable_branch``; 2⁸ solves at most).
+FACE_DISPUTED_MAX = 8
+#: The kink-space search for a snapback or an unstable branch
+#: (:func:`~partfrac.solvers.complementarity.solve_indirect`: best-first over active sets, a
+#: dense solve of a q-sized block per set tried) is only run up to this many kinks; beyond,
+#: where neither the fast path nor the LCP finds an increment, the driver jumps at fixed
+#: control to a stable equilibrium of lower energy, as where no increment exists (on 3D 2A
+#: after its peak, at q ≈ 2 700, that search had not returned after many minutes).
+INDIRECT_MAX_KINKS = 1000
+#: A jump's shift-invert eigensolve factors ``K_t − σI`` by CHOLMOD's LDLᵀ above this many
+#: free DOF (SuperLU, scipy's default there, fills in badly on 3D networks: minutes on 3D 2A);
+#: below, scipy's own, as the 2D runs and 3D 1A were measured with.
+JUMP_LDL_MIN_DOF = 30_000
 #: A kink strut's rate contradicts its side beyond this share of the largest strut rate
 #: (the same threshold below which the driver counts a strut as not moving).
 FACE_RATE_TOL = 1e-10
@@ -299,6 +314,7 @@ class EventDriver:
         self.n_face = 0  # increments taken by the fast path
         self.n_face_missed = 0  # increments left to the complementarity problem (missed, skipped)
         self.n_face_active = 0  # of the fast ones, found by the active-set search
+        self.n_face_unstable = 0  # of the fast ones, unstable forward branches taken
         self.face_skip = 0  # increments left before the fast path is tried again
         self.face_backoff = 1  # the next skip after a miss (doubled per miss in a row)
         #: LCP face factors kept across increments (saved in checkpoints)
@@ -500,7 +516,16 @@ class EventDriver:
                 # one negative eigenvalue: the face goes on only under decreasing control
                 # (a snapback), if its soft kinks then open: Σ z > 0, as solve_indirect asks
                 if float(np.sum((c[kinks] * sig * r[kinks])[guess])) >= 0.0:
-                    return search()  # opening under increasing control: an unstable branch
+                    # opening under increasing control: an unstable branch; a stable face
+                    # is searched for, and if there is none this branch is taken if it is
+                    # consistent (solve_indirect's third choice; its search for a snapback
+                    # on another face, best-first over dense blocks, does not scale)
+                    found = search()
+                    if found is not None or not snap:
+                        return found
+                    return self._unstable_branch(
+                        k_base, c, kinks, sides, exact, bc, f_drive, guess, drive_control
+                    )
                 mu = -1.0
                 vf, Bv, r = -vf, -Bv, -r
             rk = sig * r[kinks]
@@ -518,6 +543,110 @@ class EventDriver:
         return self._face_result(
             k_t, rhs, vf, Bv, mu, exact, bc, f_drive, kinks, guess, sig, sides, drive_control
         )
+
+    def _unstable_branch(
+        self,
+        k_base: FloatArray,
+        c: FloatArray,
+        kinks: IntArray,
+        sides: _Sides,
+        exact: bool,
+        bc: FloatArray,
+        f_drive: FloatArray,
+        start: NDArray[np.bool_],
+        drive_control: bool,
+    ) -> _Increment | None:
+        """Where the search finds no stable face under increasing drive: the path under
+        indirect control (the drive's sign free, the soft kinks opening, as
+        :func:`~partfrac.solvers.complementarity.solve_indirect` asks) on a face with at most
+        one negative eigenvalue, from the face ``start`` with the kinks that disagree flipped
+        as in the guesses (at most :data:`FACE_PIVOTS` solves); where that cycles, every
+        combination of the sides of the few kinks that disagreed on the way (at most
+        :data:`FACE_DISPUTED_MAX`, the rest as in ``start``) is tried, preferring a stable
+        face, then a snapback, then an unstable branch, then the fewest changes. The drive's
+        sign is that of the soft kinks' opening on a face with one negative eigenvalue: −1 a
+        snapback, +1 an unstable branch (recorded unstable). solve_indirect's best-first
+        search over dense blocks of the kink matrix, which does not scale, is not repeated
+        here. None if no consistent face is found."""
+        face = self.face
+        assert face is not None
+        soft_side = sides[5]
+        sig = soft_side[kinks].astype(np.float64)
+        k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
+
+        def evaluate(on: NDArray[np.bool_]) -> tuple[Any, ...] | None:
+            k_t = k_base.copy()
+            k_t[kinks[on]] = k_soft[on]
+            n_neg = face.prepare(k_t)
+            if n_neg is None or n_neg > 1:
+                return None
+            rhs = f_drive - self.BfT @ (k_t * bc)
+            vf = face.solve_drive(rhs)
+            Bv = self.Bf @ vf
+            opening = float(np.sum((c[kinks] * sig * (Bv + bc)[kinks])[on]))
+            mu = 1.0 if n_neg == 0 or opening >= 0.0 else -1.0  # stable: under the drive
+            vf, Bv = mu * vf, mu * Bv
+            r = Bv + mu * bc
+            rk = sig * r[kinks]
+            tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
+            bad = np.flatnonzero(np.where(on, rk < -tol, rk > tol))
+            return n_neg, mu, k_t, rhs, vf, Bv, bad
+
+        def result(on: NDArray[np.bool_], ev: tuple[Any, ...]) -> _Increment:
+            n_neg, mu, k_t, rhs, vf, Bv, _ = ev
+            self.n_face_unstable += n_neg == 1 and mu > 0
+            return self._face_result(
+                k_t,
+                rhs,
+                vf,
+                Bv,
+                mu,
+                exact,
+                bc,
+                f_drive,
+                kinks,
+                on,
+                sig,
+                sides,
+                drive_control,
+                stable=n_neg == 0 or mu < 0,
+            )
+
+        on = start.copy()
+        best = kinks.size + 1
+        disputed: set[int] = set()
+        for _ in range(FACE_PIVOTS):
+            ev = evaluate(on)
+            if ev is None:
+                break
+            bad = ev[6]
+            if bad.size == 0:
+                return result(on, ev)
+            disputed.update(int(b) for b in bad)
+            if bad.size < best:
+                best = bad.size
+                on[bad] = ~on[bad]
+            else:
+                on[bad[0]] = ~on[bad[0]]
+        if not 0 < len(disputed) <= FACE_DISPUTED_MAX:
+            return None
+        idx = np.array(sorted(disputed), dtype=np.int64)
+        chosen: tuple[tuple[int, int], NDArray[np.bool_]] | None = None
+        for mask in itertools.product([False, True], repeat=idx.size):
+            on = start.copy()
+            on[idx] = mask
+            ev = evaluate(on)
+            if ev is None or ev[6].size:
+                continue
+            cls = 0 if ev[0] == 0 else (1 if ev[1] < 0 else 2)
+            key = (cls, int(np.count_nonzero(on != start)))
+            if chosen is None or key < chosen[0]:
+                chosen = (key, on)
+        if chosen is None:
+            return None
+        ev = evaluate(chosen[1])  # prepared again for the face chosen
+        assert ev is not None
+        return result(chosen[1], ev)
 
     def _face_active_set(
         self,
@@ -669,6 +798,7 @@ class EventDriver:
         sig: FloatArray,
         sides: _Sides,
         drive_control: bool,
+        stable: bool = True,
     ) -> _Increment:
         """The increment of a face found by the fast path (the face tangent prepared for
         ``k_t``; ``vf`` its response, ``Bv = Bf vf``, per unit ``mu`` of the drive): refined
@@ -681,7 +811,7 @@ class EventDriver:
         if face.ghosted or not self._refined_enough(exact, res, mu, k_t, Bv, bc, f_drive):
             vf = vf + face.solve(res)
             r = self.Bf @ vf + mu * bc
-        if mu > 0:
+        if mu > 0 and stable:
             face.accept(k_t)  # positive definite: fit to be the next reference
         side, branch, k = self._branches(r, kinks, guess, sides)
         return _Increment(
@@ -697,7 +827,7 @@ class EventDriver:
             None,
             sig,
             None,
-            True,
+            stable,
             mu,
             solve=face.solve,
         )
@@ -859,6 +989,8 @@ class EventDriver:
                 return out
         if not (allow_snap and drive_control):
             return None
+        if kinks.size > INDIRECT_MAX_KINKS and gauge is None:
+            return None  # the caller jumps at fixed control (see INDIRECT_MAX_KINKS)
         if gauge is None or sol.status != "ok":
             # No stable increment under the control: a snapback or an unstable branch.
             # Follow the path under indirect control of the kink struts' opening.
@@ -962,7 +1094,15 @@ class EventDriver:
             # process, so without it the jump depended on the eigensolves done before
             v0 = np.random.default_rng(0).standard_normal(n)
             sigma = -abs(float(Kt.diagonal().max())) * 1e-3
-            vals, vecs = eigsh(Kt, k=min(3, n - 1), sigma=sigma, v0=v0)
+            opinv = None
+            if n > JUMP_LDL_MIN_DOF:  # shift-invert by CHOLMOD's LDLᵀ, not SuperLU
+                from scipy.sparse.linalg import LinearOperator
+
+                from partfrac.solvers.linear import factorize_indefinite
+
+                shifted = factorize_indefinite((Kt - sigma * sp.identity(n)).tocsc())
+                opinv = LinearOperator((n, n), matvec=shifted.solve, dtype=np.float64)
+            vals, vecs = eigsh(Kt, k=min(3, n - 1), sigma=sigma, v0=v0, OPinv=opinv)
         except Exception:  # noqa: BLE001 - no direction: give up on the jump
             return None
         # perturbation sizes: fractions of the kink struts' elongation at strength
@@ -1192,6 +1332,7 @@ class EventDriver:
             )
             self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
             self.n_face_active = resume.n_face_active
+            self.n_face_unstable = resume.n_face_unstable
             self.face_skip, self.face_backoff = resume.face_skip, resume.face_backoff
         if (
             resume is not None
@@ -1243,6 +1384,7 @@ class EventDriver:
                 "face_increments": float(self.n_face),
                 "lcp_increments": float(self.n_face_missed),
                 "face_active_increments": float(self.n_face_active),
+                "face_unstable_increments": float(self.n_face_unstable),
             },
         )
 
@@ -1300,6 +1442,7 @@ class EventDriver:
             ) = self.face.dump()
         st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
         st.n_face_active = self.n_face_active
+        st.n_face_unstable = self.n_face_unstable
         st.face_skip, st.face_backoff = self.face_skip, self.face_backoff
 
     def _loop(  # noqa: C901 - one loop, kept in one place on purpose
@@ -1565,6 +1708,7 @@ class DriverState:
     n_face: int = 0
     n_face_missed: int = 0
     n_face_active: int = 0  # of n_face, found by the active-set search (session 7)
+    n_face_unstable: int = 0  # of n_face, unstable forward branches (session 7)
     face_skip: int = 0
     face_backoff: int = 1
     # the finite-step driver (partfrac.solvers.steps)
