@@ -92,9 +92,9 @@ FACE_DISPUTED_MAX = 8
 #: control to a stable equilibrium of lower energy, as where no increment exists (on 3D 2A
 #: after its peak, at q ≈ 2 700, that search had not returned after many minutes).
 INDIRECT_MAX_KINKS = 1000
-#: A jump's shift-invert eigensolve factors ``K_t − σI`` by CHOLMOD's LDLᵀ above this many
-#: free DOF (SuperLU, scipy's default there, fills in badly on 3D networks: minutes on 3D 2A);
-#: below, scipy's own, as the 2D runs and 3D 1A were measured with.
+#: A jump's shift-invert eigensolve (``K_t − σI``) and its Newton polish factor by CHOLMOD's
+#: LDLᵀ above this many free DOF (SuperLU, scipy's default there, fills in badly on 3D
+#: networks: minutes on 3D 2A); below, SuperLU, as the 2D runs and 3D 1A were measured with.
 JUMP_LDL_MIN_DOF = 30_000
 #: A kink strut's rate contradicts its side beyond this share of the largest strut rate
 #: (the same threshold below which the driver counts a strut as not moving).
@@ -1188,7 +1188,19 @@ class EventDriver:
                 # DirectTangent's) holds it
                 Kt = (self.BfT @ sp.diags(k) @ self.Bf + sp.diags(self._ghost)).tocsc()
                 try:
-                    lu, key = splu(Kt), k.tobytes()
+                    if Kt.shape[0] > JUMP_LDL_MIN_DOF:  # CHOLMOD's LDLᵀ, as the eigensolve's
+                        from partfrac.solvers.linear import (
+                            SingularStiffnessError,
+                            factorize_indefinite,
+                        )
+
+                        try:
+                            lu = factorize_indefinite(Kt)
+                        except SingularStiffnessError:
+                            return None
+                    else:
+                        lu = splu(Kt)
+                    key = k.tobytes()
                 except RuntimeError:  # singular all the same: no equilibrium found here
                     return None
             u = u + self._full(np.asarray(lu.solve(-rf)).ravel(), 0.0)
