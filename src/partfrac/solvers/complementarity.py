@@ -484,6 +484,18 @@ def _warm_start(
     return None
 
 
+def blocking(
+    cur: FloatArray, d: FloatArray, among: NDArray[np.bool_] | None = None
+) -> tuple[int, float]:
+    """The ratio test of an active-set step from ``cur ≥ 0`` along ``d``: the first index
+    (of ``among``, default all) whose component reaches zero, and the step length to it
+    (``inf`` where none decreases; not clamped)."""
+    dec = d < 0 if among is None else among & (d < 0)
+    ratios = np.where(dec, cur / np.where(dec, -d, 1.0), np.inf)
+    k = int(np.argmin(ratios))
+    return k, float(ratios[k])
+
+
 def _negative_curvature_step(
     M: Matrix,
     z: FloatArray,
@@ -519,13 +531,11 @@ def _negative_curvature_step(
     s = _entry(M, j) + float(col @ dP)
     if not s <= 0.0:
         return None
-    dec = dP < 0
-    if not dec.any():
+    if not np.any(dP < 0):
         return None
     cur = z[P]
-    ratios = np.where(dec, cur / np.where(dec, -dP, 1.0), np.inf)
-    k = int(np.argmin(ratios))
-    t = float(max(ratios[k], 0.0))
+    k, ratio = blocking(cur, dP)
+    t = max(ratio, 0.0)
     out = z.copy()
     out[P] = np.maximum(cur + t * dP, 0.0)
     out[j] = z[j] + t
@@ -596,10 +606,8 @@ def solve_stable(
             # component reaches zero, and drop it from the active set
             cur = z[A]
             d = zA - cur
-            dec = d < 0
-            ratios = np.where(dec, cur / np.where(dec, -d, 1.0), np.inf)
-            k = int(np.argmin(ratios))
-            alpha = float(min(max(ratios[k], 0.0), 1.0))
+            k, ratio = blocking(cur, d)
+            alpha = min(max(ratio, 0.0), 1.0)
             z = np.zeros(n)
             z[A] = np.maximum(cur + alpha * d, 0.0)
             active[A[k]] = False

@@ -247,6 +247,38 @@ class RunOutcome:
     stats: dict[str, float] = field(default_factory=dict)
 
 
+def _soft(sides: _Sides, kinks: IntArray) -> tuple[FloatArray, FloatArray]:
+    """Soft sides (±1.0) and the law's own soft tangents of the kinks (not ``k_base − c``,
+    which rounds differently: faces the LCP accepted compare equal to these)."""
+    soft_side = sides[5][kinks]
+    k_soft = np.where(soft_side > 0, sides[3][kinks], sides[4][kinks])
+    return soft_side.astype(np.float64), k_soft
+
+
+def _face_k(
+    k_base: FloatArray, kinks: IntArray, k_soft: FloatArray, on: NDArray[np.bool_]
+) -> FloatArray:
+    """The tangent stiffnesses of the face ``on``: its kinks at their soft tangents."""
+    k_t = k_base.copy()
+    k_t[kinks[on]] = k_soft[on]
+    return k_t
+
+
+@dataclass(frozen=True)
+class _FaceTry:
+    """One face solved with its tangent: inertia, drive sign, the soft kinks' opening under
+    increasing drive, tangent, drive, response (sign applied), the kinks that disagree."""
+
+    n_neg: int
+    mu: float
+    opening: float
+    k_t: FloatArray
+    rhs: FloatArray
+    vf: FloatArray
+    Bv: FloatArray
+    bad: IntArray
+
+
 @dataclass
 class _Increment:
     sign: int
@@ -453,6 +485,40 @@ class EventDriver:
         branch = np.where(left, br_m, br_p).astype(np.int8)
         return side, branch, np.where(left, k_m, k_p)
 
+    def _try_face(
+        self,
+        k_base: FloatArray,
+        c: FloatArray,
+        kinks: IntArray,
+        k_soft: FloatArray,
+        sig: FloatArray,
+        bc: FloatArray,
+        f_drive: FloatArray,
+        on: NDArray[np.bool_],
+        max_neg: int,
+    ) -> _FaceTry | None:
+        """Solve the face ``on`` with its tangent (:class:`FaceTangent`) and check its rates:
+        under increasing drive if it is stable or its soft kinks open so, else decreasing (a
+        snapback). None where the tangent is unavailable or has more than ``max_neg``
+        negative eigenvalues."""
+        face = self.face
+        assert face is not None
+        k_t = _face_k(k_base, kinks, k_soft, on)
+        n_neg = face.prepare(k_t)
+        if n_neg is None or n_neg > max_neg:
+            return None
+        rhs = f_drive - self.BfT @ (k_t * bc)
+        vf = face.solve_drive(rhs)
+        Bv = self.Bf @ vf
+        opening = float(np.sum((c[kinks] * sig * (Bv + bc)[kinks])[on]))
+        mu = 1.0 if n_neg == 0 or opening >= 0.0 else -1.0
+        vf, Bv = mu * vf, mu * Bv
+        r = Bv + mu * bc
+        rk = sig * r[kinks]
+        tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
+        bad = np.flatnonzero(np.where(on, rk < -tol, rk > tol))
+        return _FaceTry(n_neg, mu, opening, k_t, rhs, vf, Bv, bad)
+
     def _face_increment(
         self,
         k_base: FloatArray,
@@ -482,17 +548,11 @@ class EventDriver:
         increment's soft struts) is tried (:meth:`_face_active_set`). None where neither
         finds a face: the caller solves the kink-space problem.
         """
-        face = self.face
-        assert face is not None
-        soft_side = sides[5]
         snap = allow_snap and drive_control
         bc = self.bc if drive_control else np.zeros_like(self.bc)
-        sig = soft_side[kinks].astype(np.float64)
-        guess = rate_sign[kinks] == soft_side[kinks]
+        sig, k_soft = _soft(sides, kinks)
+        guess = rate_sign[kinks] == sides[5][kinks]
         best = kinks.size + 1
-        # the law's own tangent on each kink's soft side (not k_base − c, which rounds
-        # differently): faces the LCP accepted (FaceTangent.accept) compare equal to these
-        k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
 
         def search() -> _Increment | None:
             if start is None:
@@ -502,35 +562,23 @@ class EventDriver:
             )
 
         for _ in range(FACE_PIVOTS):
-            k_t = k_base.copy()
-            k_t[kinks[guess]] = k_soft[guess]
-            n_neg = face.prepare(k_t)
-            if n_neg is None or n_neg > (1 if snap else 0):
+            ft = self._try_face(k_base, c, kinks, k_soft, sig, bc, f_drive, guess, int(snap))
+            if ft is None:
                 return search()  # unavailable for this face (too far, ill-conditioned)
-            rhs = f_drive - self.BfT @ (k_t * bc)
-            vf = face.solve_drive(rhs)
-            Bv = self.Bf @ vf
-            r = Bv + bc
-            mu = 1.0
-            if n_neg == 1:
-                # one negative eigenvalue: the face goes on only under decreasing control
-                # (a snapback), if its soft kinks then open: Σ z > 0, as solve_indirect asks
-                if float(np.sum((c[kinks] * sig * r[kinks])[guess])) >= 0.0:
-                    # opening under increasing control: an unstable branch; a stable face
-                    # is searched for, and if there is none this branch is taken if it is
-                    # consistent (solve_indirect's third choice; its search for a snapback
-                    # on another face, best-first over dense blocks, does not scale)
-                    found = search()
-                    if found is not None or not snap:
-                        return found
-                    return self._unstable_branch(
-                        k_base, c, kinks, sides, exact, bc, f_drive, guess, drive_control
-                    )
-                mu = -1.0
-                vf, Bv, r = -vf, -Bv, -r
-            rk = sig * r[kinks]
-            tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
-            bad = np.flatnonzero(np.where(guess, rk < -tol, rk > tol))
+            if ft.n_neg == 1 and ft.opening >= 0.0:
+                # one negative eigenvalue: the face goes on only under decreasing control (a
+                # snapback, taken by _try_face) if its soft kinks then open, Σ z > 0, as
+                # solve_indirect asks. Opening under increasing control: an unstable branch;
+                # a stable face is searched for, and if there is none this branch is taken if
+                # it is consistent (solve_indirect's third choice; its search for a snapback
+                # on another face, best-first over dense blocks, does not scale)
+                found = search()
+                if found is not None or not snap:
+                    return found
+                return self._unstable_branch(
+                    k_base, c, kinks, sides, exact, bc, f_drive, guess, drive_control
+                )
+            bad = ft.bad
             if bad.size == 0:
                 break
             if bad.size < best:
@@ -541,7 +589,15 @@ class EventDriver:
         else:
             return search()
         return self._face_result(
-            k_t, rhs, vf, Bv, mu, exact, bc, f_drive, kinks, guess, sig, sides, drive_control
+            ft,
+            exact,
+            bc,
+            f_drive,
+            kinks,
+            guess,
+            sig,
+            sides,
+            drive_control,
         )
 
     def _unstable_branch(
@@ -568,39 +624,15 @@ class EventDriver:
         snapback, +1 an unstable branch (recorded unstable). solve_indirect's best-first
         search over dense blocks of the kink matrix, which does not scale, is not repeated
         here. None if no consistent face is found."""
-        face = self.face
-        assert face is not None
-        soft_side = sides[5]
-        sig = soft_side[kinks].astype(np.float64)
-        k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
+        sig, k_soft = _soft(sides, kinks)
 
-        def evaluate(on: NDArray[np.bool_]) -> tuple[Any, ...] | None:
-            k_t = k_base.copy()
-            k_t[kinks[on]] = k_soft[on]
-            n_neg = face.prepare(k_t)
-            if n_neg is None or n_neg > 1:
-                return None
-            rhs = f_drive - self.BfT @ (k_t * bc)
-            vf = face.solve_drive(rhs)
-            Bv = self.Bf @ vf
-            opening = float(np.sum((c[kinks] * sig * (Bv + bc)[kinks])[on]))
-            mu = 1.0 if n_neg == 0 or opening >= 0.0 else -1.0  # stable: under the drive
-            vf, Bv = mu * vf, mu * Bv
-            r = Bv + mu * bc
-            rk = sig * r[kinks]
-            tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
-            bad = np.flatnonzero(np.where(on, rk < -tol, rk > tol))
-            return n_neg, mu, k_t, rhs, vf, Bv, bad
+        def evaluate(on: NDArray[np.bool_]) -> _FaceTry | None:
+            return self._try_face(k_base, c, kinks, k_soft, sig, bc, f_drive, on, 1)
 
-        def result(on: NDArray[np.bool_], ev: tuple[Any, ...]) -> _Increment:
-            n_neg, mu, k_t, rhs, vf, Bv, _ = ev
-            self.n_face_unstable += n_neg == 1 and mu > 0
+        def result(on: NDArray[np.bool_], ft: _FaceTry) -> _Increment:
+            self.n_face_unstable += ft.n_neg == 1 and ft.mu > 0
             return self._face_result(
-                k_t,
-                rhs,
-                vf,
-                Bv,
-                mu,
+                ft,
                 exact,
                 bc,
                 f_drive,
@@ -609,7 +641,7 @@ class EventDriver:
                 sig,
                 sides,
                 drive_control,
-                stable=n_neg == 0 or mu < 0,
+                stable=ft.n_neg == 0 or ft.mu < 0,
             )
 
         on = start.copy()
@@ -619,7 +651,7 @@ class EventDriver:
             ev = evaluate(on)
             if ev is None:
                 break
-            bad = ev[6]
+            bad = ev.bad
             if bad.size == 0:
                 return result(on, ev)
             disputed.update(int(b) for b in bad)
@@ -636,9 +668,9 @@ class EventDriver:
             on = start.copy()
             on[idx] = mask
             ev = evaluate(on)
-            if ev is None or ev[6].size:
+            if ev is None or ev.bad.size:
                 continue
-            cls = 0 if ev[0] == 0 else (1 if ev[1] < 0 else 2)
+            cls = 0 if ev.n_neg == 0 else (1 if ev.mu < 0 else 2)
             key = (cls, int(np.count_nonzero(on != start)))
             if chosen is None or key < chosen[0]:
                 chosen = (key, on)
@@ -680,16 +712,12 @@ class EventDriver:
         """
         face = self.face
         assert face is not None
-        soft_side = sides[5]
         bc = self.bc if drive_control else np.zeros_like(self.bc)
-        sig = soft_side[kinks].astype(np.float64)
+        sig, k_soft = _soft(sides, kinks)
         ck = c[kinks]
-        k_soft = np.where(soft_side > 0, sides[3], sides[4])[kinks]
 
         def tangent(on: NDArray[np.bool_]) -> FloatArray:
-            k_t = k_base.copy()
-            k_t[kinks[on]] = k_soft[on]
-            return k_t
+            return _face_k(k_base, kinks, k_soft, on)
 
         def minimiser(
             on: NDArray[np.bool_],
@@ -724,11 +752,7 @@ class EventDriver:
                 rhs = f_drive - self.BfT @ (k_t * bc)
                 self.n_face_active += 1
                 return self._face_result(
-                    k_t,
-                    rhs,
-                    v,
-                    self.Bf @ v,
-                    1.0,
+                    _FaceTry(0, 1.0, 0.0, k_t, rhs, v, self.Bf @ v, np.zeros(0, dtype=np.int64)),
                     exact,
                     bc,
                     f_drive,
@@ -751,10 +775,8 @@ class EventDriver:
                         tol = FACE_RATE_TOL * max(float(np.abs(rk).max(initial=0.0)), 1e-300)
                         break
                     d = zF - z  # towards the minimiser until a member reaches zero
-                    dec = on & (d < 0)
-                    ratios = np.where(dec, z / np.where(dec, -d, 1.0), np.inf)
-                    kb = int(np.argmin(ratios))
-                    alpha = float(min(max(ratios[kb], 0.0), 1.0))
+                    kb, ratio = complementarity.blocking(z, d, on)
+                    alpha = min(max(ratio, 0.0), 1.0)
                     v = v + alpha * (vF - v)
                     rk = rk + alpha * (rF - rk)
                     z = np.where(on, np.maximum(z + alpha * d, 0.0), 0.0)
@@ -770,12 +792,10 @@ class EventDriver:
                     dz[j] = 1.0
                     if not 1.0 / ck[j] - sig[j] * Bw[j] <= 0.0:
                         return None  # the inertia and the curvature disagree (round-off)
-                    dec = P & (dz < 0)
-                    if not dec.any():
+                    if not np.any(P & (dz < 0)):
                         return None  # an unbounded descent: no stable face this way
-                    ratios = np.where(dec, z / np.where(dec, -dz, 1.0), np.inf)
-                    kb = int(np.argmin(ratios))
-                    t = float(max(ratios[kb], 0.0))
+                    kb, ratio = complementarity.blocking(z, dz, P)
+                    t = max(ratio, 0.0)
                     v = v + t * w
                     rk = rk + t * Bw
                     z = np.where(on, np.maximum(z + t * dz, 0.0), 0.0)
@@ -785,11 +805,7 @@ class EventDriver:
 
     def _face_result(
         self,
-        k_t: FloatArray,
-        rhs: FloatArray,
-        vf: FloatArray,
-        Bv: FloatArray,
-        mu: float,
+        ft: _FaceTry,
         exact: bool,
         bc: FloatArray,
         f_drive: FloatArray,
@@ -801,10 +817,11 @@ class EventDriver:
         stable: bool = True,
     ) -> _Increment:
         """The increment of a face found by the fast path (the face tangent prepared for
-        ``k_t``; ``vf`` its response, ``Bv = Bf vf``, per unit ``mu`` of the drive): refined
-        where needed, noted as the next reference if stable, and its branches."""
+        ``ft.k_t``; ``ft.vf`` its response, ``ft.Bv = Bf vf``, per unit ``ft.mu`` of the drive):
+        refined where needed, noted as the next reference if stable, and its branches."""
         face = self.face
         assert face is not None
+        k_t, rhs, vf, Bv, mu = ft.k_t, ft.rhs, ft.vf, ft.Bv, ft.mu
         guess = on
         r = Bv + mu * bc
         res = mu * rhs - self.BfT @ (k_t * Bv)
