@@ -156,3 +156,64 @@ def test_warm_started_solutions_against_the_oracle(monkeypatch) -> None:  # noqa
             assert min(np.abs(sol.z - z).max() for z in stable) <= 1e-8
             gained += old.status != "ok"
     assert gained >= 1  # measured 1 of 600 on these seeds: the step is rare on random M
+
+
+def test_neighbour_violations_by_updates_equal_the_direct_ones() -> None:
+    """``_best_first`` ranks the sets one flip away from a popped one by their violation;
+    ``_neighbour_violations`` gets all of them from one inverse (bordering, deletion)
+    instead of one dense solve each. Oracle: ``_violation`` of each neighbour. Symmetric
+    and non-symmetric problems of the generator's conditioning (≲ 10⁴): the two agree to
+    1e-9 relative (the observed difference is ≈ 1e-12), infinities (singular blocks, zero
+    totals) in the same places."""
+    from partfrac.solvers.complementarity import _neighbour_violations, _violation
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for trial in range(150):
+        n = int(rng.integers(2, 25))
+        M, b = random_problem(rng, n, int(rng.integers(-1, 3)) if n > 2 else 0)
+        if trial % 3 == 0:
+            M = M + 0.2 * rng.normal(size=(n, n))
+        A = rng.random(n) < 0.5
+        A[int(rng.integers(n))] = True
+        near = _neighbour_violations(M, b, A)
+        assert near is not None
+        for j in range(n):
+            B = A.copy()
+            B[j] = not B[j]
+            if not B.any():
+                continue
+            v = _violation(M, b, B)
+            assert np.isinf(v) == np.isinf(near[j])
+            if np.isfinite(v):
+                assert abs(near[j] - v) <= 1e-9 * max(1.0, v)
+                checked += 1
+    assert checked > 1000
+
+
+def test_best_first_search_is_unchanged_by_the_updates(monkeypatch) -> None:  # noqa: ANN001
+    """``solve_indirect``'s best-first search (forced: ``enumerate_up_to=0``) with the
+    updated neighbour violations against the same search evaluating each neighbour by its
+    own solve (``_neighbour_violations`` returning None, the old way): on 200 seeded random
+    problems of the driver's shapes the same increments (z to 1e-9 of its size, the same
+    control sign), or none in both."""
+    import partfrac.solvers.complementarity as cp
+
+    rng = np.random.default_rng(5)
+    problems = []
+    for _ in range(200):
+        n = int(rng.integers(3, 12))
+        M, b = random_problem(rng, n, int(rng.integers(-1, 3)))
+        prefer = rng.random(n) < 0.6
+        problems.append((M, b, prefer))
+    fast = [cp.solve_indirect(M, -b, p, enumerate_up_to=0) for M, b, p in problems]
+    monkeypatch.setattr(cp, "_neighbour_violations", lambda M, b, A: None)
+    slow = [cp.solve_indirect(M, -b, p, enumerate_up_to=0) for M, b, p in problems]
+    found = 0
+    for f, s in zip(fast, slow, strict=True):
+        assert (f is None) == (s is None)
+        if f is not None and s is not None:
+            found += 1
+            assert f.sign == s.sign
+            assert float(np.abs(f.z - s.z).max()) <= 1e-9 * max(1.0, float(np.abs(s.z).max()))
+    assert found > 50

@@ -80,3 +80,33 @@ def test_near_nullspace_must_match_the_matrix(stiffness_3d) -> None:  # noqa: AN
     K, modes = stiffness_3d
     with pytest.raises(ValueError, match=r"near_nullspace: expected \d+ rows"):
         linear.Factorizer("amg", near_nullspace=modes[:-3]).factor(K)
+
+
+@pytest.mark.skipif(not linear.cholmod_available(), reason="needs CHOLMOD (scikit-sparse)")
+def test_whitening_maps_the_stiffness_to_the_identity(stiffness_3d) -> None:  # noqa: ANN001
+    """``x = Pᵀ L⁻ᵀ y`` of ``K = Pᵀ L Lᵀ P``: ``xᵀ K x = yᵀ y``, ``to_y`` inverts ``to_x``,
+    and ``gradient`` is the chain rule ``∂f/∂y = L⁻¹ P ∂f/∂x`` (checked on ``f = bᵀ x``
+    by the directional derivative). The tolerances are multiples of the round-off of one
+    triangular solve on a matrix of condition ≈ 10⁴ (N/mm over a 1 000-sphere network)."""
+    K, _ = stiffness_3d
+    w = linear.whitening(K)
+    assert w is not None
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(K.shape[0])
+    y = w.to_y(x)
+    assert abs(float(y @ y) - float(x @ (K @ x))) <= 1e-12 * float(x @ (K @ x))
+    assert float(np.abs(w.to_x(y) - x).max()) <= 1e-9 * float(np.abs(x).max())
+    b = rng.standard_normal(K.shape[0])
+    v = rng.standard_normal(K.shape[0])
+    # f(y) = bᵀ to_x(y) is linear in y, so its derivative along v is exactly bᵀ to_x(v)
+    assert abs(float(w.gradient(b) @ v) - float(b @ w.to_x(v))) <= 1e-10 * float(
+        np.abs(w.gradient(b)).sum() * np.abs(v).max()
+    )
+    # a quadratic ½ xᵀ K x − bᵀ x is ½ |y|² − (L⁻¹ P b)ᵀ y in y: its minimiser is K⁻¹ b
+    x_star = w.to_x(w.gradient(b))
+    assert float(np.abs(K @ x_star - b).max()) <= 1e-9 * float(np.abs(b).max())
+
+
+def test_whitening_needs_a_positive_definite_matrix() -> None:
+    K = sp.csc_matrix(np.diag([2.0, -1.0, 3.0]))
+    assert linear.whitening(K) is None  # indefinite (or no CHOLMOD): None, the caller's cue

@@ -108,20 +108,41 @@ def test_the_jump_eigensolve_starts_from_a_fixed_vector(monkeypatch: pytest.Monk
     assert starts[0].ndim == 1 and np.isfinite(starts[0]).all()
 
 
-def test_the_jump_eigensolve_by_ldlt_lands_on_the_same_equilibria(
+def test_the_jump_by_superlu_lands_on_the_same_equilibria(
     result: partfrac.Result, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Above JUMP_LDL_MIN_DOF free DOF the jump's shift-invert eigensolve factors K − σI by
-    CHOLMOD's LDLᵀ instead of scipy's SuperLU (which fills in badly on large 3D networks).
-    Forced here on the 800-sphere prism: the same directions to round-off, so the run takes
-    the same jumps and releases the same energy (1e-9 relative: the minimisations start
-    from directions equal to ~1e-15 and stop on a gradient test of 1e-9 of the loads)."""
+    """The jump's shift-invert eigensolve and its Newton polish factor by CHOLMOD's LDLᵀ
+    (SuperLU, scipy's default, fills in badly on 3D networks: 4 s per jump on 3D 1A,
+    minutes on 2A). SuperLU, the fallback where CHOLMOD is absent, forced here on the
+    800-sphere prism: the same directions to round-off, so the run takes the same jumps and
+    releases the same energy (1e-9 relative: the minimisations start from directions equal
+    to ~1e-15 and stop on a gradient test of 1e-9 of the loads)."""
     import partfrac.solvers.events as events
+    from partfrac.solvers import linear
 
-    monkeypatch.setattr(events, "JUMP_LDL_MIN_DOF", 0)
+    monkeypatch.setattr(events, "factorize_indefinite", lambda K: linear.factorize(K, "superlu"))
     again = partfrac.run(direct_tension(particles=_prism_800(), dim=3))
     assert again.status == result.status == "completed"
     assert again.history.n_steps == result.history.n_steps
     J, J0 = again.history.column("jump_energy"), result.history.column("jump_energy")
     assert J0[-1] > 0 and abs(J[-1] - J0[-1]) <= 1e-9 * J0[-1]
     assert float(np.abs(again.P - result.P).max()) <= 1e-9 * result.peak_load
+
+
+def test_the_jump_without_whitening_still_completes(
+    result: partfrac.Result, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The jump's L-BFGS runs in whitened variables (``linear.whitening`` of the tangent
+    with the soft struts made elastic) where CHOLMOD is installed, and on the displacements
+    themselves where not. Both must complete with the balance to round-off; a jump may land
+    on another local minimum, so the two paths are compared by their invariants, and the
+    peak (before any jump) must agree to the solver's round-off."""
+    import partfrac.solvers.events as events
+
+    monkeypatch.setattr(events, "whitening", lambda K: None)
+    plain = partfrac.run(direct_tension(particles=_prism_800(), dim=3))
+    assert plain.status == result.status == "completed"
+    assert float(np.abs(plain.history.column("energy_balance_error")).max()) <= 1e-10
+    assert float(plain.history.column("residual").max()) <= 1e-10
+    assert plain.history.column("jump_energy")[-1] > 0
+    assert abs(plain.peak_load - result.peak_load) <= 1e-12 * result.peak_load

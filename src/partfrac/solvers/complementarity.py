@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 class StaleKinkMatrix(RuntimeError):
@@ -766,6 +767,12 @@ def _indirect_candidate(
     return PathSolution(np.maximum(z, 0.0), sign, n_neg)
 
 
+#: :func:`_best_first` checks a set as a candidate (exactly, with its tolerance) where its
+#: violation is at most this: the violations of neighbours are computed by updates
+#: (:func:`_neighbour_violations`), so a consistent set's may be a round-off above zero.
+VIOLATION_CANDIDATE = 1e-12
+
+
 def _violation(M: FloatArray, b: FloatArray, A: NDArray[np.bool_]) -> float:
     """How far the active set ``A`` is from a consistent path increment (0 when consistent)."""
     idx = np.flatnonzero(A)
@@ -785,6 +792,84 @@ def _violation(M: FloatArray, b: FloatArray, A: NDArray[np.bool_]) -> float:
     scale = max(float(np.abs(z).max()), 1e-300)
     yscale = max(float(np.abs(y).max()), float(np.abs(b).max()), 1e-300)
     return float(np.maximum(-z[idx], 0.0).sum() / scale + np.maximum(-y[~A], 0.0).sum() / yscale)
+
+
+def _neighbour_violations(M: FloatArray, b: FloatArray, A: NDArray[np.bool_]) -> FloatArray | None:
+    """:func:`_violation` of every set one flip away from ``A`` (entry ``j``: ``A`` with
+    ``j`` added or removed), from one inverse of ``M_AA`` by bordering (additions) and by
+    deleting a row and column of the inverse (removals): O(n k²) for all of them together
+    instead of O(k³) each. None where ``M_AA`` is singular or ``A`` is empty (the caller
+    evaluates each neighbour on its own). Equal to :func:`_violation` to round-off."""
+    idx = np.flatnonzero(A)
+    n, k = b.shape[0], idx.size
+    if k == 0:
+        return None
+    try:
+        Minv = np.linalg.inv(M[np.ix_(idx, idx)])
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(Minv)):
+        return None
+    out = np.full(n, np.inf)
+    bscale = float(np.abs(b).max())
+    xA = Minv @ b[idx]
+    MA = M[:, idx]
+    y0 = MA @ xA - b  # unsigned rates of A's own solution
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # additions j ∉ A: x' = (x_A − w t, t), t = (b_j − M_jA x_A) / s_j, w = M_AA⁻¹ M_Aj
+        J = np.flatnonzero(~A)
+        if J.size:
+            W = Minv @ M[np.ix_(idx, J)]
+            s = M[J, J] - np.einsum("ij,ij->j", M[np.ix_(J, idx)].T, W)
+            t = (b[J] - M[np.ix_(J, idx)] @ xA) / s
+            XA = xA[:, None] - W * t  # k × |J|
+            total = XA.sum(axis=0) + t
+            Y = y0[:, None] + (M[:, J] - MA @ W) * t  # n × |J|
+            out[J] = _violations_of(XA, t, Y, total, idx, J, bscale)
+        # removals i ∈ A: x'' = x_A − Minv[:, i] x_i / Minv[i, i] (entry i becomes 0)
+        if k > 1:
+            c = xA / np.diag(Minv)
+            XR = xA[:, None] - Minv * c  # column i: the solution without i (its own entry 0)
+            XR[np.arange(k), np.arange(k)] = 0.0
+            total = XR.sum(axis=0)
+            Y = y0[:, None] - (MA @ Minv) * c
+            out[idx] = _violations_of(XR, None, Y, total, idx, idx, bscale)
+    return out
+
+
+def _violations_of(
+    X: FloatArray,
+    t: FloatArray | None,
+    Y: FloatArray,
+    total: FloatArray,
+    idx: IntArray,
+    flip: IntArray,
+    bscale: float,
+) -> FloatArray:
+    """The violation of each column of an unsigned solution ``X`` on ``idx`` (with the added
+    member's ``t`` where one was added, else the flipped member removed) and its unsigned
+    rates ``Y`` (n × columns), as :func:`_violation` computes it for one set."""
+    ncol = X.shape[1]
+    sign = np.where(total > 0, 1.0, -1.0)
+    Z = X * sign  # signed members of idx (a removed member's entry is 0)
+    zmax = np.abs(Z).max(axis=0)
+    neg_z = np.maximum(-Z, 0.0).sum(axis=0)
+    if t is not None:
+        zt = t * sign
+        zmax = np.maximum(zmax, np.abs(zt))
+        neg_z = neg_z + np.maximum(-zt, 0.0)
+    Ys = Y * sign
+    yscale = np.maximum(np.maximum(np.abs(Ys).max(axis=0), bscale), 1e-300)
+    # the rates count outside the new set only: mask the members (idx, plus an added one;
+    # a removed member is outside)
+    outside = np.ones(Y.shape, dtype=bool)
+    outside[idx, :] = False
+    cols = np.arange(ncol)
+    outside[flip, cols] = t is None
+    neg_y = np.where(outside, np.maximum(-Ys, 0.0), 0.0).sum(axis=0)
+    v = neg_z / np.maximum(zmax, 1e-300) + neg_y / yscale
+    bad = ~np.isfinite(total) | (total == 0.0) | ~np.isfinite(v)
+    return np.where(bad, np.inf, v)
 
 
 def _best_first(
@@ -817,12 +902,13 @@ def _best_first(
     while heap and count < budget:
         v, _, key = heapq.heappop(heap)
         A = np.frombuffer(key, dtype=bool).copy()
-        if v <= 0.0:
+        if v <= VIOLATION_CANDIDATE:
             sol = _indirect_candidate(M, b, A, tol, dissipative)
             if sol is not None:
                 found.append(sol)
                 if sol.n_negative <= 1:
                     break
+        near = _neighbour_violations(M, b, A)
         for j in range(n):  # neighbours of this set: a loop over the few kink struts
             B = A.copy()
             B[j] = not B[j]
@@ -830,7 +916,8 @@ def _best_first(
             if not B.any() or kb in seen:
                 continue
             seen.add(kb)
-            heapq.heappush(heap, (_violation(M, b, B), count, kb))
+            vj = _violation(M, b, B) if near is None else float(near[j])
+            heapq.heappush(heap, (vj, count, kb))
             count += 1
     return found
 

@@ -54,9 +54,16 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
 from partfrac.solvers import complementarity
-from partfrac.solvers.linear import resolve_method
+from partfrac.solvers.linear import (
+    SingularStiffnessError,
+    Whitening,
+    factorize_indefinite,
+    resolve_method,
+    whitening,
+)
 from partfrac.solvers.records import History, Snapshot, StrutState
 from partfrac.solvers.tangent import (
+    GHOST,
     BaseSystem,
     ColumnOperator,
     DirectTangent,
@@ -92,10 +99,6 @@ FACE_DISPUTED_MAX = 8
 #: control to a stable equilibrium of lower energy, as where no increment exists (on 3D 2A
 #: after its peak, at q ≈ 2 700, that search had not returned after many minutes).
 INDIRECT_MAX_KINKS = 1000
-#: A jump's shift-invert eigensolve (``K_t − σI``) and its Newton polish factor by CHOLMOD's
-#: LDLᵀ above this many free DOF (SuperLU, scipy's default there, fills in badly on 3D
-#: networks: minutes on 3D 2A); below, SuperLU, as the 2D runs and 3D 1A were measured with.
-JUMP_LDL_MIN_DOF = 30_000
 #: A kink strut's rate contradicts its side beyond this share of the largest strut rate
 #: (the same threshold below which the driver counts a strut as not moving).
 FACE_RATE_TOL = 1e-10
@@ -1090,8 +1093,7 @@ class EventDriver:
         and the equilibrium there found by the same minimisation (the path ended: a
         displacement-controlled machine moves on and the structure snaps).
         Returns ``(u, κ, energy released, control advance)`` or None."""
-        from scipy.optimize import minimize
-        from scipy.sparse.linalg import eigsh
+        from scipy.sparse.linalg import LinearOperator, eigsh
 
         law = self.law
         u0 = st.u.copy()
@@ -1111,17 +1113,20 @@ class EventDriver:
             # process, so without it the jump depended on the eigensolves done before
             v0 = np.random.default_rng(0).standard_normal(n)
             sigma = -abs(float(Kt.diagonal().max())) * 1e-3
-            opinv = None
-            if n > JUMP_LDL_MIN_DOF:  # shift-invert by CHOLMOD's LDLᵀ, not SuperLU
-                from scipy.sparse.linalg import LinearOperator
-
-                from partfrac.solvers.linear import factorize_indefinite
-
-                shifted = factorize_indefinite((Kt - sigma * sp.identity(n)).tocsc())
-                opinv = LinearOperator((n, n), matvec=shifted.solve, dtype=np.float64)
+            # shift-invert by CHOLMOD's LDLᵀ (SuperLU, eigsh's own, took 4 s on 3D 1A and
+            # minutes on 2A)
+            shifted = factorize_indefinite((Kt - sigma * sp.identity(n)).tocsc())
+            opinv = LinearOperator((n, n), matvec=shifted.solve, dtype=np.float64)
             vals, vecs = eigsh(Kt, k=min(3, n - 1), sigma=sigma, v0=v0, OPinv=opinv)
         except Exception:  # noqa: BLE001 - no direction: give up on the jump
             return None
+        # L-BFGS in whitened variables: x = Pᵀ L⁻ᵀ y with K_pre = L Lᵀ the tangent with every
+        # strut of zero or negative stiffness (softening, open) given its elastic one, so the
+        # Hessian seen is the identity but for the struts off their elastic line (L-BFGS on x
+        # itself took thousands of iterations: 3D 1A, 2 000–4 000 per jump)
+        pre = whitening(
+            self.BfT @ sp.diags(np.where(k > 0, k, law.S)) @ self.Bf + sp.diags(self._ghost)
+        )
         # perturbation sizes: fractions of the kink struts' elongation at strength
         scale = float(np.mean(law.d_p[flag])) if flag.any() else float(np.median(law.d_p))
         best: tuple[float, FloatArray] | None = None
@@ -1133,15 +1138,9 @@ class EventDriver:
                 x0 = sgn * size * scale * v
                 if psi(x0)[0] >= psi0 - 1e-12 * abs(psi0):
                     continue
-                res = minimize(
-                    psi,
-                    x0,
-                    jac=True,
-                    method="L-BFGS-B",
-                    options={"maxiter": 3000, "gtol": 1e-9 * self.P_scale, "ftol": 1e-15},
-                )
-                if res.fun < psi0 - 1e-9 * abs(psi0) and (best is None or res.fun < best[0]):
-                    best = (float(res.fun), res.x)
+                fun, x = self._minimise(psi, x0, 3000, pre)
+                if fun < psi0 - 1e-9 * abs(psi0) and (best is None or fun < best[0]):
+                    best = (fun, x)
                     break  # the smallest perturbation that reaches a lower equilibrium
         E0 = float(law.stored_energy(delta0, kappa).sum() + law.dissipated_energy(kappa).sum())
         if best is not None:
@@ -1160,14 +1159,8 @@ class EventDriver:
             dlam = rel * max(abs(st.lam), scale)
             u_start = u0 + self._full(np.zeros(n), dlam)
             psi_e = self._potential(u_start, kappa)
-            res = minimize(
-                psi_e,
-                np.zeros(n),
-                jac=True,
-                method="L-BFGS-B",
-                options={"maxiter": 5000, "gtol": 1e-9 * self.P_scale, "ftol": 1e-15},
-            )
-            out = self._polish(u_start + self._full(res.x, 0.0), kappa)
+            _, x = self._minimise(psi_e, np.zeros(n), 5000, pre)
+            out = self._polish(u_start + self._full(x, 0.0), kappa)
             if out is None:
                 continue
             d1 = self.B @ out[0]
@@ -1177,11 +1170,51 @@ class EventDriver:
                 return out[0], out[1], loss, dlam
         return None
 
+    def _minimise(
+        self,
+        psi: Callable[[FloatArray], tuple[float, FloatArray]],
+        x0: FloatArray,
+        maxiter: int,
+        pre: Whitening | None,
+    ) -> tuple[float, FloatArray]:
+        """A local minimum of ``psi`` from ``x0`` by L-BFGS, in the variables of ``pre`` where
+        given: ``(Ψ, x)``."""
+        from scipy.optimize import minimize
+
+        gtol = 1e-9 * self.P_scale
+        if pre is None:
+            res = minimize(
+                psi,
+                x0,
+                jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": maxiter, "gtol": gtol, "ftol": 1e-15},
+            )
+            return float(res.fun), np.asarray(res.x)
+
+        def fy(y: FloatArray) -> tuple[float, FloatArray]:
+            val, g = psi(pre.to_x(y))
+            return val, pre.gradient(g)
+
+        res = minimize(
+            fy,
+            pre.to_y(x0),
+            jac=True,
+            method="L-BFGS-B",
+            # the gradient in y is L⁻¹ P g: per DOF g / √(stiffness)
+            options={"maxiter": maxiter, "gtol": gtol / self._sqrt_k, "ftol": 1e-15},
+        )
+        return float(res.fun), pre.to_x(np.asarray(res.x))
+
+    @functools.cached_property
+    def _sqrt_k(self) -> float:
+        """√ of the median elastic diagonal stiffness, √(N/mm): the scale of a gradient in
+        whitened variables."""
+        return float(np.sqrt(np.median(self._ghost) / GHOST))
+
     def _polish(self, u: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray] | None:
         """Newton from ``u`` on the final piece of a jump (the law is linear there): the
         equilibrium ``(u, κ)``, or None where it does not converge."""
-        from scipy.sparse.linalg import splu
-
         law = self.law
 
         def history(d: FloatArray) -> FloatArray:
@@ -1204,22 +1237,11 @@ class EventDriver:
                 # singular: a ghost stiffness (1e-12 of the elastic diagonal, as
                 # DirectTangent's) holds it
                 Kt = (self.BfT @ sp.diags(k) @ self.Bf + sp.diags(self._ghost)).tocsc()
-                try:
-                    if Kt.shape[0] > JUMP_LDL_MIN_DOF:  # CHOLMOD's LDLᵀ, as the eigensolve's
-                        from partfrac.solvers.linear import (
-                            SingularStiffnessError,
-                            factorize_indefinite,
-                        )
-
-                        try:
-                            lu = factorize_indefinite(Kt)
-                        except SingularStiffnessError:
-                            return None
-                    else:
-                        lu = splu(Kt)
-                    key = k.tobytes()
-                except RuntimeError:  # singular all the same: no equilibrium found here
+                try:  # CHOLMOD's LDLᵀ, as the eigensolve's (SuperLU: 0.5 s each on 3D 1A)
+                    lu = factorize_indefinite(Kt)
+                except SingularStiffnessError:  # singular all the same: no equilibrium here
                     return None
+                key = k.tobytes()
             u = u + self._full(np.asarray(lu.solve(-rf)).ravel(), 0.0)
             d = self.B @ u
             kap = history(d)

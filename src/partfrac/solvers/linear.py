@@ -311,6 +311,44 @@ def factorize(K: sp.spmatrix, method: str = "superlu") -> Factor:
     )
 
 
+@dataclass(frozen=True)
+class Whitening:
+    """The change of variables ``x = Pᵀ L⁻ᵀ y`` of a positive definite ``K = Pᵀ L Lᵀ P``
+    (CHOLMOD's supernodal Cholesky with its fill-reducing permutation ``P``), in which
+    ``xᵀ K x = yᵀ y``: a minimiser whose Hessian is near ``K`` sees one near the identity.
+    Each map costs one triangular solve."""
+
+    _f: Any
+    _K: sp.csc_matrix
+
+    def to_x(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``x = Pᵀ L⁻ᵀ y``."""
+        return np.asarray(self._f.apply_Pt(self._f.solve_Lt(y, use_LDLt_decomposition=False)))
+
+    def to_y(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``y = Lᵀ P x``, computed as ``L⁻¹ P K x`` (no explicit ``L``)."""
+        return self.gradient(np.asarray(self._K @ x))
+
+    def gradient(self, g: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The gradient in ``y`` of a function whose gradient in ``x`` is ``g``: ``L⁻¹ P g``."""
+        return np.asarray(self._f.solve_L(self._f.apply_P(g), use_LDLt_decomposition=False))
+
+
+def whitening(K: sp.spmatrix) -> Whitening | None:
+    """:class:`Whitening` of the positive definite ``K``, or None where CHOLMOD is not
+    installed or ``K`` is not positive definite."""
+    if not cholmod_available():
+        return None
+    from sksparse.cholmod import CholmodError, cholesky
+
+    Kc = sp.csc_matrix(K)
+    try:  # supernodal: an LLᵀ that fails on a matrix that is not positive definite
+        f = cholesky(Kc, mode="supernodal")
+    except CholmodError:
+        return None
+    return Whitening(f, Kc) if bool(np.all(f.D() > 0)) else None
+
+
 def factorize_indefinite(K: sp.spmatrix) -> Factor:
     """A factorization of the symmetric (possibly indefinite) ``K`` with its number of negative
     pivots: CHOLMOD's simplicial LDLᵀ (fill-reducing order, no pivoting) where installed, else
