@@ -135,3 +135,16 @@ def free_system(name: str = "2A", seed: int = 0) -> tuple[sp.csr_matrix, np.ndar
     prob = partfrac.direct_tension(name, seed=seed).problem
     B = prob.network.B.tocsr()
     return B[:, prob.free].tocsc().tocsr(), prob.law.S
+
+
+def prism_800() -> Particles:
+    """800 spheres of the 1A gradation in a box of the 1A proportions, seed 2."""
+    from partfrac.geometry import Gradation, pack_random
+    from partfrac.geometry.gradation import PAPER_3D_FRACTION_SCALE, paper_area_fractions
+
+    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
+    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
+    box1 = Box(np.array([96.0, 36.0, 36.0]))
+    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
+    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
+    return pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)

@@ -20,21 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import prism_800 as _prism_800
 
 import partfrac
-from partfrac.geometry import Box, Gradation, pack_random
-from partfrac.geometry.gradation import PAPER_3D_FRACTION_SCALE, paper_area_fractions
 from partfrac.specimens import direct_tension
-
-
-def _prism_800():  # type: ignore[no-untyped-def]
-    """800 spheres of the 1A gradation in a box of the 1A proportions, seed 2."""
-    fractions = PAPER_3D_FRACTION_SCALE * paper_area_fractions("1A")
-    diameters = np.array([12.0, 8.0, 5.0, 3.0, 1.0])
-    box1 = Box(np.array([96.0, 36.0, 36.0]))
-    n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
-    box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
-    return pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import prism_800
 
 import partfrac
 import partfrac.solvers.events as events
@@ -40,3 +41,40 @@ def test_skipped_refinements_save_solves_and_keep_the_curve(
     assert skipped["max_energy_balance_error"] <= 1e-12
     assert skipped["max_residual"] <= 1e-10  # the driver's tolerance, checked every step
     assert np.isfinite(skipped["final_load"])
+
+
+def test_the_face_path_skips_refinements_after_struts_open(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The fast path's face tangent is the true tangent (a Cholesky factor of the face with
+    open struts at zero stiffness, plus Woodbury), not the base operator with its residual
+    stiffness for open struts, so its refinement is skipped on the residual test alone,
+    after struts open too (unless a ghost stiffness holds the reference). A 3D prism of
+    800 spheres with the fast path on (``face_guess="on"``; below 6 000 DOF it is off by
+    default), whole run through its jumps: the fast increments after the first strut
+    opened (``exact`` false) refine in fewer than 10 % of them (each one with
+    ``REFINE_SKIP = 0``); the same curve and energies to 1e-9 (as above); the balance at
+    round-off."""
+    solves: dict[bool, list[int]] = {True: [], False: []}
+    orig = events.EventDriver._face_result
+
+    def spy(self, ft, exact, *args, **kwargs):  # type: ignore[no-untyped-def]
+        n0 = self.tangent.counters.n_solves
+        out = orig(self, ft, exact, *args, **kwargs)
+        solves[bool(exact)].append(self.tangent.counters.n_solves - n0)
+        return out
+
+    monkeypatch.setattr(events.EventDriver, "_face_result", spy)
+
+    def run(skip: float) -> tuple[dict, list[int]]:
+        monkeypatch.setattr(events, "REFINE_SKIP", skip)
+        solves[False].clear()
+        spec = direct_tension(particles=prism_800(), dim=3)
+        return partfrac.run(spec, face_guess="on").summary(), list(solves[False])
+
+    default = events.REFINE_SKIP
+    (always, after_always), (skipped, after) = run(0.0), run(default)
+    assert always["status"] == skipped["status"] == "completed"
+    assert len(after_always) > 100 and all(n == 1 for n in after_always)
+    assert len(after) > 100 and sum(after) < 0.1 * len(after)
+    for q in ("peak_load", "u_at_peak", "dissipated_energy"):
+        assert abs(skipped[q] - always[q]) <= 1e-9 * abs(always[q]), q
+    assert skipped["max_energy_balance_error"] <= 1e-12

@@ -828,7 +828,9 @@ class EventDriver:
         guess = on
         r = Bv + mu * bc
         res = mu * rhs - self.BfT @ (k_t * Bv)
-        if face.ghosted or not self._refined_enough(exact, res, mu, k_t, Bv, bc, f_drive):
+        # the face tangent is the true one (no residual stiffness for open struts, unlike
+        # the base operator ``exact`` speaks of) unless a ghost stiffness holds it
+        if face.ghosted or not self._refined_enough(True, res, mu, k_t, Bv, bc, f_drive):
             vf = vf + face.solve(res)
             r = self.Bf @ vf + mu * bc
         if mu > 0 and stable:
