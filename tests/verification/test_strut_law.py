@@ -339,3 +339,80 @@ def test_law_arrays_are_independent_of_strut_order() -> None:
         va = getattr(a, f.name)
         if isinstance(va, np.ndarray):
             np.testing.assert_array_equal(va[perm], getattr(b, f.name))
+
+
+# ---------------------------------------------------------------- the vectorised selections
+def _reference_branch(law: StrutLaw, delta, kappa, side):  # type: ignore[no-untyped-def]
+    """The branch rules written one strut at a time, in the order SPEC §3 states them."""
+    out = np.zeros(delta.shape[0], dtype=np.int8)
+    d_pl = law.delta_pl(kappa)
+    for e in range(delta.shape[0]):
+        right = side[e] > 0
+        d, k = delta[e], kappa[e]
+        damaged, broken = k > law.d_p[e], k >= law.d_f[e]
+        past = d >= k if right else d > k
+        if not damaged:
+            out[e] = Branch.SOFTENING if past and not law.snapback[e] else Branch.ELASTIC
+            continue
+        if (d < 0.0) if right else (d <= 0.0):
+            out[e] = Branch.CLOSED
+        elif past and not broken and not law.snapback[e]:
+            out[e] = Branch.SOFTENING
+        elif broken or (not law.secant and ((d < d_pl[e]) if right else (d <= d_pl[e]))):
+            out[e] = Branch.OPEN
+        else:
+            out[e] = Branch.UNLOADING
+    return out
+
+
+def _reference_bounds(law: StrutLaw, branch, kappa):  # type: ignore[no-untyped-def]
+    d_pl = law.delta_pl(kappa)
+    lo, hi = np.full(branch.size, -np.inf), np.full(branch.size, np.inf)
+    for e, b in enumerate(branch):
+        if b == Branch.ELASTIC:
+            hi[e] = kappa[e]
+        elif b == Branch.SOFTENING:
+            lo[e], hi[e] = kappa[e], law.d_f[e]
+        elif b == Branch.UNLOADING:
+            lo[e], hi[e] = (0.0 if law.secant else d_pl[e]), kappa[e]
+        elif b == Branch.OPEN:
+            lo[e], hi[e] = 0.0, (np.inf if kappa[e] >= law.d_f[e] else d_pl[e])
+        else:
+            hi[e] = 0.0
+    return lo, hi
+
+
+@pytest.mark.parametrize("unloading", ["parallel", "secant"])
+def test_branch_tangent_and_bounds_against_a_strut_by_strut_reference(unloading: str) -> None:
+    """``branch``, ``tangent`` and ``bounds`` select by nested ``np.where`` (the hot path of
+    every event); oracle: the rules applied one strut at a time. Elongations at and beside
+    every kink (0, Δ_pl, κ, Δ_f) on both sides, virgin, damaged, broken and snapback
+    struts: the same branches and bit-for-bit the same numbers (pure selections)."""
+    rng = np.random.default_rng(4)
+    m = 3000
+    L_i, L_j, L_m = rng.uniform(1, 5, m), rng.uniform(1, 5, m), rng.uniform(0.05, 2, m)
+    A = rng.uniform(1, 20, m)
+    # a small G_f (Δ_f ≈ 2e-4 mm, within the struts' range of Δ_p) makes some snap back
+    law = StrutLaw.from_segments(L_i, L_j, L_m, A, Matrix(G_f=3e-4, unloading=unloading))
+    kappa = law.d_p * rng.choice([1.0, 1.5, 3.0], m)
+    kappa = np.where(rng.random(m) < 0.2, law.d_f, kappa)
+    d_pl = law.delta_pl(kappa)
+    at = np.choose(rng.integers(0, 5, m), [kappa, d_pl, np.zeros(m), law.d_f, law.d_p])
+    delta = at + law.d_p * rng.choice([0.0, 0.0, 1e-3, -1e-3, 2.0, -2.0], m)
+    assert law.n_snapback > 0 and np.any(kappa >= law.d_f)  # every kind of strut is present
+    for side in (np.ones(m, dtype=np.int8), -np.ones(m, dtype=np.int8)):
+        br = law.branch(delta, kappa, side)
+        assert np.array_equal(br, _reference_branch(law, delta, kappa, side))
+        assert set(np.unique(br)) == set(Branch)  # every branch is exercised
+        k = law.tangent(br, kappa)
+        env = law.envelope(kappa)
+        for e in range(m):
+            expect = {
+                Branch.SOFTENING: law.k_s[e],
+                Branch.OPEN: 0.0,
+                Branch.UNLOADING: env[e] / kappa[e] if law.secant else law.S[e],
+            }.get(Branch(br[e]), law.S[e])
+            assert k[e] == expect
+        lo, hi = law.bounds(br, kappa)
+        rlo, rhi = _reference_bounds(law, br, kappa)
+        assert np.array_equal(lo, rlo) and np.array_equal(hi, rhi)

@@ -273,11 +273,11 @@ class StrutLaw:
         damaged = self.damaged(kappa)
         broken = kappa >= self.d_f
         d_pl = self.delta_pl(kappa)
-        out = np.full(delta.shape, Branch.ELASTIC, dtype=np.int8)
         # virgin: elastic left of Δ_p (and at it going left), softening right of it
         at_or_past_peak = np.where(right, delta >= kappa, delta > kappa)
-        virgin_soft = ~damaged & at_or_past_peak & ~self.snapback
-        out[virgin_soft] = Branch.SOFTENING
+        out = np.where(
+            at_or_past_peak & ~self.snapback, np.int8(Branch.SOFTENING), np.int8(Branch.ELASTIC)
+        )
         # damaged
         neg = np.where(right, delta < 0.0, delta <= 0.0)
         on_env = at_or_past_peak & ~broken
@@ -285,43 +285,60 @@ class StrutLaw:
             open_ = np.zeros_like(neg)
         else:
             open_ = np.where(right, delta < d_pl, delta <= d_pl)
-        d = damaged
-        out[d & ~neg] = Branch.UNLOADING
-        out[d & ~neg & (open_ | broken)] = Branch.OPEN
-        out[d & ~neg & on_env & ~self.snapback] = Branch.SOFTENING
-        out[d & neg] = Branch.CLOSED
-        return out
+        # damaged: the later rules win (np.where, not boolean-mask assignment: 3× faster)
+        d_out = np.where(
+            neg,
+            np.int8(Branch.CLOSED),
+            np.where(
+                on_env & ~self.snapback,
+                np.int8(Branch.SOFTENING),
+                np.where(open_ | broken, np.int8(Branch.OPEN), np.int8(Branch.UNLOADING)),
+            ),
+        )
+        return np.where(damaged, d_out, out).astype(np.int8, copy=False)
 
     def tangent(self, branch: NDArray[np.int8], kappa: FloatArray) -> FloatArray:
         """Tangent stiffness of each strut on ``branch``, N/mm (negative when softening)."""
-        k = self.S.copy()
-        k[branch == Branch.SOFTENING] = self.k_s[branch == Branch.SOFTENING]
-        k[branch == Branch.OPEN] = 0.0
+        # selections by np.where, not boolean-mask assignment (4× faster on 10⁴–10⁵ struts)
+        k = np.where(
+            branch == Branch.SOFTENING, self.k_s, np.where(branch == Branch.OPEN, 0.0, self.S)
+        )
         if self.secant:
             unl = branch == Branch.UNLOADING
-            k[unl] = self.envelope(kappa)[unl] / kappa[unl]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                k = np.where(unl, self.envelope(kappa) / kappa, k)
         return k
 
     def bounds(self, branch: NDArray[np.int8], kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(lo, hi)``: the elongations (mm) between which a strut stays on ``branch``."""
-        m = branch.shape[0]
-        lo = np.full(m, -np.inf)
-        hi = np.full(m, np.inf)
         d_pl = self.delta_pl(kappa)
         broken = kappa >= self.d_f
-        el = branch == Branch.ELASTIC
-        hi[el] = kappa[el]
-        so = branch == Branch.SOFTENING
-        lo[so] = kappa[so]
-        hi[so] = self.d_f[so]
-        un = branch == Branch.UNLOADING
-        lo[un] = d_pl[un] if not self.secant else 0.0
-        hi[un] = kappa[un]
-        op = branch == Branch.OPEN
-        lo[op] = 0.0
-        hi[op] = np.where(broken[op], np.inf, d_pl[op])
-        cl = branch == Branch.CLOSED
-        hi[cl] = 0.0
+
+        # nested selections, not a boolean-mask assignment per branch (3 ms per call on
+        # 36 000 struts, now 0.4; np.choose is no faster than the masks)
+        b = branch
+        lo = np.where(
+            b == Branch.SOFTENING,
+            kappa,
+            np.where(
+                b == Branch.UNLOADING,
+                0.0 if self.secant else d_pl,
+                np.where(b == Branch.OPEN, 0.0, -np.inf),
+            ),
+        )
+        hi = np.where(
+            (b == Branch.ELASTIC) | (b == Branch.UNLOADING),
+            kappa,
+            np.where(
+                b == Branch.SOFTENING,
+                self.d_f,
+                np.where(
+                    b == Branch.OPEN,
+                    np.where(broken, np.inf, d_pl),
+                    np.where(b == Branch.CLOSED, 0.0, np.inf),
+                ),
+            ),
+        )
         return lo, hi
 
     # ------------------------------------------------------------------ energies

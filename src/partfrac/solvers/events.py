@@ -388,15 +388,18 @@ class EventDriver:
         law = self.law
         broken = kappa >= law.d_f
         damaged = law.damaged(kappa)
-        cands = [np.where(broken, np.inf, kappa)]
+        # the nearest of each strut's kinks, the first of equals (as an argmin over the
+        # candidates in this order), by running selections: no stacked 3 × m arrays
+        kv = np.where(broken, np.inf, kappa)
+        d = np.abs(kv - delta)
+        cands = [np.where(damaged, 0.0, np.inf)]
         if not law.secant:
-            cands.append(np.where(damaged & ~broken, law.delta_pl(kappa), np.inf))
-        cands.append(np.where(damaged, 0.0, np.inf))
-        C = np.stack(cands)
-        dist = np.abs(C - delta[None, :])
-        which = np.argmin(dist, axis=0)
-        d = dist[which, np.arange(delta.size)]
-        kv = C[which, np.arange(delta.size)]
+            cands.insert(0, np.where(damaged & ~broken, law.delta_pl(kappa), np.inf))
+        for c in cands:
+            dc = np.abs(c - delta)
+            nearer = dc < d
+            kv = np.where(nearer, c, kv)
+            d = np.where(nearer, dc, d)
         return d <= 2.0 * self.eta, kv
 
     def _update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
