@@ -433,6 +433,8 @@ class EventDriver:
         ``|Bᵀ| |k_t (B v + μ b_c)| + |μ f|`` at the worst DOF (measured: ≤ 3·10⁻¹⁵ in the 3D
         1A run, ≤ 2.4·10⁻¹³ in the 2D 3A run; the bound only guards against an ill-conditioned
         low-rank solve). Each step's Newton correction checks equilibrium to ``tol`` as before.
+        The fast path passes ``exact=True`` after struts open too: its face tangent has open
+        struts at zero stiffness, not at a residual one (it refines where a ghost holds it).
         """
         if not exact:
             return False
