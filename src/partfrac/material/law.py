@@ -348,9 +348,12 @@ class StrutLaw:
         P = self._envelope(k)
         return 0.5 * self.P_t * self.d_p + 0.5 * (self.P_t + P) * (k - self.d_p)
 
-    def stored_energy(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
-        """Recoverable (elastic) energy in each strut at ``(Δ, κ)``, N·mm."""
-        P = self.force(delta, kappa)
+    def stored_energy(
+        self, delta: FloatArray, kappa: FloatArray, force: FloatArray | None = None
+    ) -> FloatArray:
+        """Recoverable (elastic) energy in each strut at ``(Δ, κ)``, N·mm. ``force``: the
+        struts' forces there, N, where the caller has them (``force(Δ, κ)`` otherwise)."""
+        P = self.force(delta, kappa) if force is None else force
         if self.secant:
             return 0.5 * P * delta
         return 0.5 * P * P / self.S

@@ -1317,10 +1317,19 @@ class EventDriver:
         return st
 
     def _record(
-        self, st: DriverState, delta: FloatArray, load: float, res: float, n_ev: int, stable: bool
+        self,
+        st: DriverState,
+        delta: FloatArray,
+        load: float,
+        res: float,
+        n_ev: int,
+        stable: bool,
+        force: FloatArray | None = None,
     ) -> int:
+        """Append the step ``(Δ, load)`` of the state ``st`` to the history (``force``: the
+        struts' forces at ``(Δ, st.kappa)`` where the caller has them)."""
         law = self.law
-        E = float(law.stored_energy(delta, st.kappa).sum())
+        E = float(law.stored_energy(delta, st.kappa, force).sum())
         D = float(law.dissipated_energy(st.kappa).sum() + st.extra.sum())
         W = st.W
         err = (W - E - D - st.W_jump) / max(abs(W), 1e-300) if W > 0 else 0.0
@@ -1658,12 +1667,13 @@ class EventDriver:
                 load = prob.load(self.B.T @ (P_new + F_new))
                 res = float(np.linalg.norm(rf)) / max(abs(load), self.P_scale)
                 if res <= opt.tol:
-                    break
+                    break  # the load of this (P_new, F_new) is the step's
                 u_new += self._full(self._solve_tangent(inc, -rf), 0.0)
                 delta_new = self.B @ u_new
                 kappa_new = self._update_kappa(delta_new, kappa)
                 P_new = law.force(delta_new, kappa_new)
-            load = prob.load(self.B.T @ (P_new + F_new))
+            else:
+                load = prob.load(self.B.T @ (P_new + F_new))
             # energies: exact trapezoids on a linear piece
             dlam = lam_new - st.lam
             st.W += 0.5 * (P0 + load) * dlam
@@ -1695,7 +1705,7 @@ class EventDriver:
             st.states = new_states
             if st.snapping and drive_control and inc.sign > 0 and st.lam >= st.lam_max:
                 st.snapping = False
-            step = self._record(st, delta, load, res, n_ev, inc.stable)
+            step = self._record(st, delta, load, res, n_ev, inc.stable, P_strut)
             hist.add_state_changes(step, changed, st.states[changed])
             if load > st.P_peak:
                 st.P_peak, st.u_peak, st.step_peak = load, st.lam, step
