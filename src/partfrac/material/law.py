@@ -313,9 +313,8 @@ class StrutLaw:
         """``(lo, hi)``: the elongations (mm) between which a strut stays on ``branch``."""
         d_pl = self.delta_pl(kappa)
         broken = kappa >= self.d_f
-
         # nested selections, not a boolean-mask assignment per branch (3 ms per call on
-        # 36 000 struts, now 0.4; np.choose is no faster than the masks)
+        # 36 000 struts, now ≈ 1 on a loaded machine; np.choose is no faster than the masks)
         b = branch
         lo = np.where(
             b == Branch.SOFTENING,

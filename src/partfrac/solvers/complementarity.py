@@ -819,9 +819,10 @@ def _neighbour_violations(M: FloatArray, b: FloatArray, A: NDArray[np.bool_]) ->
         # additions j ∉ A: x' = (x_A − w t, t), t = (b_j − M_jA x_A) / s_j, w = M_AA⁻¹ M_Aj
         J = np.flatnonzero(~A)
         if J.size:
+            MJA = M[np.ix_(J, idx)]
             W = Minv @ M[np.ix_(idx, J)]
-            s = M[J, J] - np.einsum("ij,ij->j", M[np.ix_(J, idx)].T, W)
-            t = (b[J] - M[np.ix_(J, idx)] @ xA) / s
+            s = M[J, J] - np.einsum("ij,ij->j", MJA.T, W)
+            t = (b[J] - MJA @ xA) / s
             XA = xA[:, None] - W * t  # k × |J|
             total = XA.sum(axis=0) + t
             Y = y0[:, None] + (M[:, J] - MA @ W) * t  # n × |J|
@@ -849,7 +850,6 @@ def _violations_of(
     """The violation of each column of an unsigned solution ``X`` on ``idx`` (with the added
     member's ``t`` where one was added, else the flipped member removed) and its unsigned
     rates ``Y`` (n × columns), as :func:`_violation` computes it for one set."""
-    ncol = X.shape[1]
     sign = np.where(total > 0, 1.0, -1.0)
     Z = X * sign  # signed members of idx (a removed member's entry is 0)
     zmax = np.abs(Z).max(axis=0)
@@ -864,7 +864,7 @@ def _violations_of(
     # a removed member is outside)
     outside = np.ones(Y.shape, dtype=bool)
     outside[idx, :] = False
-    cols = np.arange(ncol)
+    cols = np.arange(X.shape[1])
     outside[flip, cols] = t is None
     neg_y = np.where(outside, np.maximum(-Ys, 0.0), 0.0).sum(axis=0)
     v = neg_z / np.maximum(zmax, 1e-300) + neg_y / yscale
