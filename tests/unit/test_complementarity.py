@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from partfrac.solvers.complementarity import enumerate_all, solve, solve_stable
+from partfrac.solvers import complementarity
+from partfrac.solvers.complementarity import enumerate_all, solve, solve_descent, solve_stable
 
 TOL = 1e-9
 
@@ -217,3 +218,42 @@ def test_best_first_search_is_unchanged_by_the_updates(monkeypatch) -> None:  # 
             assert f.sign == s.sign
             assert float(np.abs(f.z - s.z).max()) <= 1e-9 * max(1.0, float(np.abs(s.z).max()))
     assert found > 50
+
+
+def test_an_unbounded_descent_stops_at_the_floor() -> None:
+    """No stable solution (``M`` with a negative diagonal direction along which ``q`` pulls):
+    the descent is unbounded and stops once its value passes ``−UNBOUNDED_QP · |q|²``: 36
+    evaluations here, against 554 before the stop (to overflow and L-BFGS-B's own stop;
+    28 000, 5.7 s, on the 847-kink problem this was measured on). A problem with a stable
+    solution is still solved exactly."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(7)
+    n = 60
+    A = rng.standard_normal((n, n))
+    M = A @ A.T / n + np.eye(n)
+    M[0, 0] = -1.0  # z₀ alone: ½ M₀₀ z₀² + q₀ z₀ → −∞
+    M[0, 1:] = M[1:, 0] = 0.0
+    q = rng.standard_normal(n)
+    q[0] = -1.0
+    calls = [0]
+
+    def counting(fun, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        def f(z):  # noqa: ANN001, ANN202
+            calls[0] += 1
+            return fun(z)
+
+        return minimize(f, *args, **kwargs)
+
+    z = complementarity._minimize_qp(counting, M, q, n)
+    assert 0.5 * z @ M @ z + q @ z < -complementarity.UNBOUNDED_QP * float(q @ q)
+    assert calls[0] <= 100
+    assert solve_descent(M, q).status == "unstable"
+    Mp = M.copy()
+    Mp[0, 0] = 1.0  # now positive definite: the unique solution, checked by its conditions
+    sol = solve_descent(Mp, q)
+    assert sol.status == "ok"
+    w = Mp @ sol.z + q
+    scale = float(np.abs(q).max())
+    assert np.all(sol.z >= 0.0) and np.all(w >= -1e-10 * scale)
+    assert abs(float(sol.z @ w)) <= 1e-10 * scale * float(np.abs(sol.z).max())

@@ -660,15 +660,44 @@ def _polish(
     return None
 
 
-def _minimize_qp(minimize: object, Ms: FloatArray, qs: FloatArray, n: int) -> object:
-    return minimize(  # type: ignore[operator]
-        lambda z: (0.5 * z @ Ms @ z + qs @ z, Ms @ z + qs),
-        np.zeros(n),
-        jac=True,
-        bounds=[(0.0, None)] * n,
-        method="L-BFGS-B",
-        options={"maxiter": 50 * n + 200, "ftol": 1e-16, "gtol": 1e-12},
-    )
+#: The descent (:func:`solve_descent`, on the problem scaled to a unit diagonal) stops as
+#: unbounded once ``½ zᵀMz + qᵀz < −UNBOUNDED_QP · max(|q|², 1)``: a stable minimum that low
+#: needs ``λ_min(M_AA) < 1/UNBOUNDED_QP`` (the minimum is ``−½ q_Aᵀ M_AA⁻¹ q_A``), beyond
+#: what a Cholesky factor tells from zero in double precision. Measured on 8 000 spheres
+#: (847 kinks, no stable solution): −10²⁰ after 86 evaluations, then 28 000 more to the
+#: evaluation limit (5.7 s) before this stop.
+UNBOUNDED_QP = 1e30
+
+
+class _Unbounded(Exception):
+    def __init__(self, z: FloatArray) -> None:
+        super().__init__("unbounded descent")
+        self.z = z
+
+
+def _minimize_qp(minimize: object, Ms: FloatArray, qs: FloatArray, n: int) -> FloatArray:
+    """The minimiser L-BFGS-B reaches, or the first point below the unbounded limit."""
+    floor = -UNBOUNDED_QP * max(float(qs @ qs), 1.0)
+
+    def fun(z: FloatArray) -> tuple[float, FloatArray]:
+        g = Ms @ z + qs
+        f = float(0.5 * z @ (g + qs))
+        if f < floor:
+            raise _Unbounded(z.copy())
+        return f, g
+
+    try:
+        res = minimize(  # type: ignore[operator]
+            fun,
+            np.zeros(n),
+            jac=True,
+            bounds=[(0.0, None)] * n,
+            method="L-BFGS-B",
+            options={"maxiter": 50 * n + 200, "ftol": 1e-16, "gtol": 1e-12},
+        )
+    except _Unbounded as stop:
+        return stop.z
+    return np.asarray(res.x)  # type: ignore[attr-defined]
 
 
 def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSolution:
@@ -685,8 +714,7 @@ def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSol
     Ms = M / np.outer(d, d)
     qs = q / d
     with np.errstate(over="ignore", invalid="ignore"):
-        res = _minimize_qp(minimize, Ms, qs, n)
-    zs = res.x  # type: ignore[attr-defined]
+        zs = _minimize_qp(minimize, Ms, qs, n)
     if not np.all(np.isfinite(zs)):
         return LCPSolution(np.zeros(n), np.zeros(n, dtype=bool), "unstable")
     zmax = float(zs.max()) if n else 0.0
