@@ -416,3 +416,12 @@ def test_branch_tangent_and_bounds_against_a_strut_by_strut_reference(unloading:
         lo, hi = law.bounds(br, kappa)
         rlo, rhi = _reference_bounds(law, br, kappa)
         assert np.array_equal(lo, rlo) and np.array_equal(hi, rhi)
+        # the law of a subset (the driver evaluates the kinks' sides on them only): the
+        # same selections, so the same bits as the whole law's at those struts
+        idx = rng.choice(m, 700, replace=False)
+        sub = law.subset(idx)
+        assert sub.n_struts == idx.size
+        br_s = sub.branch(delta[idx], kappa[idx], side[idx])
+        assert np.array_equal(br_s, br[idx])
+        assert np.array_equal(sub.tangent(br_s, kappa[idx]), k[idx])
+        assert np.array_equal(sub.force(delta[idx], kappa[idx]), law.force(delta, kappa)[idx])

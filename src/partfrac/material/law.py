@@ -31,6 +31,7 @@ on it while its force is released, which is more than ``G_f A``; the run counts 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
@@ -134,6 +135,15 @@ class StrutLaw:
     #: Struts that never soften (e.g. the elastic truss of a hybrid beam): their strength is
     #: set beyond reach and they are left out of the force scale of the solvers' tolerances.
     elastic: NDArray[np.bool_] | None = None
+
+    def subset(self, idx: NDArray[np.int64]) -> StrutLaw:
+        """The law of the struts ``idx`` only (their arrays, in that order)."""
+        per_strut = {
+            f.name: getattr(self, f.name)[idx]
+            for f in dataclasses.fields(self)
+            if isinstance(getattr(self, f.name), np.ndarray)
+        }
+        return dataclasses.replace(self, **per_strut)
 
     @property
     def strength_scale(self) -> float:

@@ -69,3 +69,30 @@ class Assembler:
                 return (K + sp.diags(diagonal, format="csc")).tocsc()
             K.data[self.diag_pos] += diagonal
         return K
+
+
+class StrutRows:
+    """Products with a few rows of ``B`` (m × n, CSR: at most 2·dim entries per strut row),
+    ``B[rows] @ Y``, as gathers of ``Y``'s rows: no sparse slicing per call (scipy's row
+    indexing costs ≈ 0.1 ms a call whatever the rows, more than the product on a few
+    hundred rows). The rows' entries are summed in the order CSR keeps them."""
+
+    def __init__(self, B: sp.csr_matrix) -> None:
+        B = sp.csr_matrix(B)
+        B.sort_indices()
+        m = B.shape[0]
+        counts = np.diff(B.indptr)
+        width = int(counts.max()) if m else 0
+        self.index = np.zeros((m, width), dtype=np.int64)
+        self.value = np.zeros((m, width))
+        for a in range(width):  # tiny fixed axis: the entries of one strut row
+            ok = counts > a
+            self.index[ok, a] = B.indices[B.indptr[:-1][ok] + a]
+            self.value[ok, a] = B.data[B.indptr[:-1][ok] + a]
+
+    def dot(self, rows: NDArray[np.int64], Y: FloatArray) -> FloatArray:
+        """``B[rows] @ Y`` for ``Y`` of shape (n,) or (n, k)."""
+        idx, val = self.index[rows], self.value[rows]
+        if Y.ndim == 1:
+            return np.asarray((val * Y[idx]).sum(axis=1))
+        return np.asarray(np.einsum("ra,rak->rk", val, Y[idx]))
