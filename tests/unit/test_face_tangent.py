@@ -267,3 +267,72 @@ def test_the_reference_stays_the_last_stable_face(system, monkeypatch) -> None: 
     k3[rng.choice(S.size, 30, replace=False)] *= 0.9
     assert ft.prepare(k3) is None  # 30 struts from the only reference there is: left
     assert ft.counters.n_factorizations == 2
+
+
+def test_columns_solved_ahead_are_used_and_equal_the_dense_solve(system) -> None:  # noqa: ANN001
+    """``expect``: the next multi-column solve also solves for the struts expected soonest;
+    a strut among them that joins ``W`` later costs no solve, and the tangent solved with is
+    the same matrix (dense check, as above)."""
+    Bf, S, k_s = system
+    rng = np.random.default_rng(4)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=40, method="superlu")
+    ft.prefetch = 6
+    assert ft.prepare(S) == 0
+    score = rng.random(S.size)
+    ft.expect(score)
+    k = S.copy()
+    first = int(np.argmax(score))  # not among the soonest
+    k[first] = k_s[first]
+    n0 = ft.counters.n_solves
+    ft.prepare(k)
+    soonest = np.argsort(score)[:6]
+    assert ft.counters.n_solves == n0 + 1 + 6  # the strut and the six soonest, one solve
+    assert ft.n_prefetched == 6 and ft.n_prefetch_hits == 0
+    k[soonest[:4]] = k_s[soonest[:4]]
+    n1 = ft.counters.n_solves
+    got = ft.prepare(k)
+    assert ft.counters.n_solves == n1  # all four were held
+    assert ft.n_prefetch_hits == 4
+    Kd = _dense(Bf, k)
+    assert got == int(np.count_nonzero(np.linalg.eigvalsh(Kd) < 0))
+    x = rng.standard_normal(Bf.shape[1])
+    assert _rel(ft.solve(x), np.linalg.solve(Kd, x)) <= RTOL
+    # a strut not held: solved with the soonest not yet held (the two left of the six are
+    # still held; the next four by score are solved now)
+    other = int(np.argsort(score)[-2])
+    k[other] = k_s[other]
+    n2 = ft.counters.n_solves
+    ft.prepare(k)
+    assert ft.counters.n_solves == n2 + 1 + 4
+    assert set(ft.dump_ahead()[0].tolist()) == set(np.argsort(score)[4:10].tolist())
+    assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, k), x)) <= RTOL
+
+
+def test_columns_held_ahead_survive_dump_and_restore_bit_for_bit(system) -> None:  # noqa: ANN001
+    Bf, S, k_s = system
+    rng = np.random.default_rng(5)
+    a = FaceTangent(Bf, S, Counters(), max_rank=20, method="superlu")
+    a.prefetch = 5
+    a.prepare(S)
+    score = rng.random(S.size)
+    a.expect(score)
+    k = S.copy()
+    k[0] = k_s[0]
+    a.prepare(k)
+    b = FaceTangent(Bf, S, Counters(), max_rank=20, method="superlu")
+    b.prefetch = 5
+    b.restore(*a.dump())
+    b.restore_ahead(*a.dump_ahead())
+    soon = np.argsort(score)
+    soon = soon[soon != 0]
+    k[soon[:3]] = k_s[soon[:3]]  # held ahead
+    k[soon[-1]] = k_s[soon[-1]]  # not held: solved with the next expected
+    na, nb = a.counters.n_solves, b.counters.n_solves
+    assert a.prepare(k) == b.prepare(k)
+    assert a.counters.n_solves - na == b.counters.n_solves - nb == 1 + 3
+    x = rng.standard_normal(Bf.shape[1])
+    assert np.array_equal(a.solve(x), b.solve(x))
+    ia, ib = a.dump_ahead(), b.dump_ahead()
+    assert np.array_equal(np.sort(ia[0]), np.sort(ib[0]))
+    with pytest.raises(ValueError, match="ids: expected at most 10 columns held ahead, got 11"):
+        b.restore_ahead(np.arange(11), np.zeros((Bf.shape[1], 11)), score)

@@ -114,6 +114,8 @@ def solve(
                     "lcp_increments",
                     "face_active_increments",
                     "face_unstable_increments",
+                    "face_columns_ahead",
+                    "face_columns_ahead_used",
                 )
                 if k in out.stats
             },

@@ -327,6 +327,12 @@ class EventDriver:
             self.bc = np.asarray(B @ problem.g).ravel()
         self.BfT = self.Bf.T.tocsr()
         self.absBfT = abs(self.BfT)
+        # the drive acts through the grip struts only (bc ≠ 0): BfT's columns of those, and
+        # the rows of Bᵀ at the prescribed DOFs for the load (the same sums, term by term,
+        # as the whole products: the same bits, at a fraction of the cost per event)
+        self._grip = np.flatnonzero(self.bc)
+        self._BfT_grip = self.BfT[:, self._grip].tocsr()
+        self._BcT = B[:, problem.prescribed].T.tocsr() if problem.drive is None else None
         control = self.options.control
         if control in ("path", "displacement"):
             self.gauge: FloatArray | None = None
@@ -375,6 +381,19 @@ class EventDriver:
             )
 
     # ------------------------------------------------------------------ pieces
+    def _drive_force(self, k: FloatArray, bc: FloatArray) -> FloatArray:
+        """``Bfᵀ (k ∘ bc)`` (N per unit drive, free DOFs) from the grip struts' columns only
+        (``bc`` is the drive's strut rates, zero off the grips, or all zero)."""
+        g = self._grip
+        return np.asarray(self._BfT_grip @ (k[g] * bc[g]))
+
+    def _load(self, P: FloatArray) -> float:
+        """The load (N) of strut forces ``P`` (N): ``problem.load(Bᵀ P)`` from the rows of
+        ``Bᵀ`` at the prescribed DOFs."""
+        if self._BcT is None:
+            return self.problem.load(self.B.T @ P)
+        return float(self.problem.pattern @ (self._BcT @ P))
+
     def _full(self, q: FloatArray, lam: float) -> FloatArray:
         """The full DOF vector ``T q + λ g``."""
         if self.T is None:
@@ -515,7 +534,7 @@ class EventDriver:
         n_neg = face.prepare(k_t)
         if n_neg is None or n_neg > max_neg:
             return None
-        rhs = f_drive - self.BfT @ (k_t * bc)
+        rhs = f_drive - self._drive_force(k_t, bc)
         vf = face.solve_drive(rhs)
         Bv = self.Bf @ vf
         opening = float(np.sum((c[kinks] * sig * (Bv + bc)[kinks])[on]))
@@ -734,7 +753,7 @@ class EventDriver:
             n_neg = face.prepare(k_t)
             if n_neg != 0:
                 return n_neg, np.zeros(0), np.zeros(0), np.zeros(0)
-            vf = face.solve_drive(f_drive - self.BfT @ (k_t * bc))
+            vf = face.solve_drive(f_drive - self._drive_force(k_t, bc))
             rk = (self.Bf @ vf)[kinks] + bc[kinks]
             return 0, vf, rk, np.where(on, ck * sig * rk, 0.0)
 
@@ -757,7 +776,7 @@ class EventDriver:
             cand = np.flatnonzero(~on & (y < -tol))
             if cand.size == 0:
                 k_t = tangent(on)  # the face last prepared: its minimiser is (z, v)
-                rhs = f_drive - self.BfT @ (k_t * bc)
+                rhs = f_drive - self._drive_force(k_t, bc)
                 self.n_face_active += 1
                 return self._face_result(
                     _FaceTry(0, 1.0, 0.0, k_t, rhs, v, self.Bf @ v, np.zeros(0, dtype=np.int64)),
@@ -878,11 +897,17 @@ class EventDriver:
         guessed from ``rate_sign`` (the sign of each strut's last rate) where that holds, else
         from the kink-space complementarity problem."""
         law = self.law
-        eta = self.eta
-        br_p = law.branch(np.where(flag, kv + eta, delta), kappa)
-        br_m = law.branch(np.where(flag, kv - eta, delta), kappa)
+        # each strut's branch and tangent to the right and the left of where it is: the
+        # same off the kinks (flag), so evaluated once for all and again on the kinks only
+        br_p = law.branch(delta, kappa)
         k_p = law.tangent(br_p, kappa)
-        k_m = law.tangent(br_m, kappa)
+        br_m, k_m = br_p.copy(), k_p.copy()
+        at = np.flatnonzero(flag)
+        if at.size:
+            sub, k_at, kv_at, eta = law.subset(at), kappa[at], kv[at], self.eta[at]
+            for br, k, d in ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta)):
+                br[at] = sub.branch(d, k_at)
+                k[at] = sub.tangent(br[at], k_at)
         base_plus = k_p >= k_m
         k_base = np.where(base_plus, k_p, k_m)
         exact = bool(np.all(k_base > 0.0))  # no open strut: the factored operator is exact
@@ -918,7 +943,7 @@ class EventDriver:
         F = self.tangent.base(k_base)
         bc = self.bc if drive_control else np.zeros_like(self.bc)
         # unrefined: the increment built from it is refined against the true tangent
-        rhs0 = f_drive - self.BfT @ (k_base * bc)
+        rhs0 = f_drive - self._drive_force(k_base, bc)
         sig = soft_side[kinks].astype(np.float64)
         system = getattr(F, "kink_system", None)  # the low-rank base's, solve mode
         kink_sys = system(kinks, sig, c[kinks]) if system is not None else None
@@ -975,7 +1000,7 @@ class EventDriver:
             k_t = k_base.copy()
             k_t[kinks[active]] -= c[kinks[active]]
             Bv = self.Bf @ vf
-            res = mu * (f_drive - self.BfT @ (k_t * bc)) - self.BfT @ (k_t * Bv)
+            res = mu * (f_drive - self._drive_force(k_t, bc)) - self.BfT @ (k_t * Bv)
             proto = _Increment(
                 1, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True, 1.0, face
             )
@@ -1275,7 +1300,7 @@ class EventDriver:
         softened = kappa > st.kappa
         st.u, st.kappa = u, kappa
         P = law.force(delta, kappa)
-        st.load = self.problem.load(self.B.T @ (P + st.F_ext))
+        st.load = self._load(P + st.F_ext)
         st.W_jump += max(loss, 0.0)
         st.n_jumps += 1
         moved = delta - delta_old
@@ -1397,6 +1422,9 @@ class EventDriver:
                 resume.face_cooldown,
                 resume.face_good,
             )
+            self.face.restore_ahead(resume.face_ahead, resume.face_ahead_Y, resume.face_score)
+            self.face.n_prefetched = resume.face_n_ahead
+            self.face.n_prefetch_hits = resume.face_n_ahead_used
             self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
             self.n_face_active = resume.n_face_active
             self.n_face_unstable = resume.n_face_unstable
@@ -1452,6 +1480,8 @@ class EventDriver:
                 "lcp_increments": float(self.n_face_missed),
                 "face_active_increments": float(self.n_face_active),
                 "face_unstable_increments": float(self.n_face_unstable),
+                "face_columns_ahead": float(self.face.n_prefetched if self.face else 0),
+                "face_columns_ahead_used": float(self.face.n_prefetch_hits if self.face else 0),
             },
         )
 
@@ -1507,6 +1537,9 @@ class EventDriver:
                 st.face_cooldown,
                 st.face_good,
             ) = self.face.dump()
+            st.face_ahead, st.face_ahead_Y, st.face_score = self.face.dump_ahead()
+            st.face_n_ahead = self.face.n_prefetched
+            st.face_n_ahead_used = self.face.n_prefetch_hits
         st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
         st.n_face_active = self.n_face_active
         st.n_face_unstable = self.n_face_unstable
@@ -1520,7 +1553,7 @@ class EventDriver:
         checkpoint_every: int,
         max_new_steps: int | None = None,
     ) -> None:
-        prob, law, opt = self.problem, self.law, self.options
+        law, opt = self.law, self.options
         m = law.n_struts
         hist = st.history
         delta = self.B @ st.u
@@ -1630,6 +1663,8 @@ class EventDriver:
                 )
             tau_e = np.maximum(tau_e, 0.0)
             tau = float(tau_e.min()) if m else np.inf
+            if self.face is not None:
+                self.face.expect(tau_e)  # the nearest events: the next struts to change
             P0 = st.load
             dP = float(self.bc @ (inc.k * r))  # load rate per unit parameter
             if drive_control:
@@ -1664,7 +1699,7 @@ class EventDriver:
             res = 0.0
             for _ in range(6):
                 rf = self.BfT @ (P_new + F_new)
-                load = prob.load(self.B.T @ (P_new + F_new))
+                load = self._load(P_new + F_new)
                 res = float(np.linalg.norm(rf)) / max(abs(load), self.P_scale)
                 if res <= opt.tol:
                     break  # the load of this (P_new, F_new) is the step's
@@ -1673,7 +1708,7 @@ class EventDriver:
                 kappa_new = self._update_kappa(delta_new, kappa)
                 P_new = law.force(delta_new, kappa_new)
             else:
-                load = prob.load(self.B.T @ (P_new + F_new))
+                load = self._load(P_new + F_new)
             # energies: exact trapezoids on a linear piece
             dlam = lam_new - st.lam
             st.W += 0.5 * (P0 + load) * dlam
@@ -1773,6 +1808,11 @@ class DriverState:
     face_GW: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     face_cooldown: int = 0
     face_good: FloatArray = field(default_factory=lambda: np.zeros(0))
+    face_ahead: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    face_ahead_Y: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    face_score: FloatArray = field(default_factory=lambda: np.zeros(0))
+    face_n_ahead: int = 0  # columns the face tangent solved ahead (FaceTangent.expect)
+    face_n_ahead_used: int = 0  # of those, taken by a strut joining W
     n_face: int = 0
     n_face_missed: int = 0
     n_face_active: int = 0  # of n_face, found by the active-set search (session 7)

@@ -63,7 +63,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.assembly import Assembler, StrutRows
 from partfrac.solvers.complementarity import GUpdate, KinkMatrix
 from partfrac.solvers.linear import Factor, Factorizer
 
@@ -761,6 +761,12 @@ FACE_GROW = 4
 #: 3.8 s for their columns, against minutes in the kink-space LCP); 1 GiB holds 2 150 columns
 #: there, 258 on 3D 3A (520 000 free DOF), where FACE_GROW's 512 applies.
 FACE_COLUMN_BYTES = 2**30
+#: Face tangent: where a strut joining ``W`` has no column yet, this many more columns are
+#: solved in the same multi-column solve, for the struts the driver expects to join next
+#: (:meth:`FaceTangent.expect`: the nearest events). A batch of 16 costs 1.2 ms a column on
+#: the 20 600-DOF factor of 8 000 spheres against 3.9 ms for one alone (measured here); 0
+#: turns it off.
+FACE_PREFETCH = 16
 
 
 class FaceTangent:
@@ -821,6 +827,7 @@ class FaceTangent:
         self.m = Bf.shape[0]
         self.ghost = ghost_stiffness(self.BfT, S)
         self.assembler = Assembler(Bf)
+        self.rows = StrutRows(Bf)
         self.factorizer = Factorizer(method)
         self.counters = counters
         self.max_rank = int(max_rank)
@@ -830,9 +837,18 @@ class FaceTangent:
         self.ghosted = False  # the reference carries the ghost stiffness
         #: the last tangent the caller accepted (:meth:`accept`): the next reference
         self.k_good: FloatArray | None = None
+        self.prefetch = int(FACE_PREFETCH)
+        self._score: FloatArray | None = None  # per strut, how soon it joins W (expect)
+        self.n_prefetched = 0  # columns solved ahead
+        self.n_prefetch_hits = 0  # of those, taken by a strut joining W
         self._reset()
 
     def _reset(self) -> None:
+        # columns solved ahead (expect): strut → slot of _pre_Y (-1: none), slot → strut
+        cap = 2 * self.prefetch
+        self._pre_Y = np.zeros((self.Bf.shape[1], cap), order="F")
+        self._pre_pos = np.full(self.m, -1, dtype=np.int64)
+        self._pre_ids = np.full(cap, -1, dtype=np.int64)
         self.pos = np.full(self.m, -1, dtype=np.int64)
         self.members = np.zeros(0, dtype=np.int64)
         n = self.Bf.shape[1]
@@ -875,9 +891,65 @@ class FaceTangent:
         self.F, self.k_ref = F, k.copy()
         return True
 
+    def expect(self, score: FloatArray) -> None:
+        """Note how soon each strut is expected to join ``W`` (per strut, smaller is sooner,
+        ``inf`` never; the driver passes the parameter to each strut's next event): the next
+        multi-column solve for struts joining ``W`` also solves for the
+        :data:`FACE_PREFETCH` soonest that have no column yet. Only a hint: any strut may
+        join, and one without a column is solved for then."""
+        self._score = score
+
+    def _ahead(self, new: IntArray) -> IntArray:
+        """The struts to hold columns for after this solve (the soonest by the last
+        :meth:`expect`, not in ``W``'s members nor ``new``), soonest first."""
+        score = self._score
+        if self.prefetch <= 0 or score is None or score.shape != (self.m,):
+            return np.zeros(0, dtype=np.int64)
+        free = self.pos < 0
+        free[new] = False
+        s = np.where(free, score, np.inf)
+        k = min(self.prefetch, self.m - 1)
+        near = np.argpartition(s, k)[:k]
+        near = near[np.isfinite(s[near])]
+        return near[np.argsort(s[near], kind="stable")].astype(np.int64)
+
+    def _columns(self, new: IntArray) -> FloatArray:
+        """``K_ref⁻¹ B_newᵀ`` (n_free × |new|): columns solved ahead where held, the others in
+        one multi-column solve together with the columns of the struts expected next."""
+        assert self.F is not None
+        held = self._pre_pos[new]
+        hit = held >= 0
+        out = np.empty((self.Bf.shape[1], new.size), order="F")
+        if hit.any():
+            out[:, hit] = self._pre_Y[:, held[hit]]
+            self._pre_ids[held[hit]] = -1
+            self._pre_pos[new[hit]] = -1
+            self.n_prefetch_hits += int(hit.sum())
+        miss = new[~hit]
+        if miss.size == 0:
+            return out
+        ahead = self._ahead(new)
+        # keep the held columns still expected, free the others' slots
+        slots = np.flatnonzero(self._pre_ids >= 0)
+        keep = np.isin(self._pre_ids[slots], ahead)
+        self._pre_pos[self._pre_ids[slots[~keep]]] = -1
+        self._pre_ids[slots[~keep]] = -1
+        ahead = ahead[self._pre_pos[ahead] < 0]  # not held: solved now
+        ids = np.concatenate([miss, ahead])
+        Y = self.F.solve(np.asarray(self.Bf[ids].T.toarray())).reshape(-1, ids.size)
+        self.counters.n_solves += ids.size
+        self.n_prefetched += ahead.size
+        out[:, ~hit] = Y[:, : miss.size]
+        if ahead.size:
+            free = np.flatnonzero(self._pre_ids < 0)[: ahead.size]
+            self._pre_Y[:, free] = Y[:, miss.size :]
+            self._pre_ids[free] = ahead
+            self._pre_pos[ahead] = free
+        return out
+
     def _add(self, new: IntArray) -> None:
-        """Columns ``Y`` and rows of ``G_W`` for the struts joining ``W`` (one multi-column
-        solve)."""
+        """Columns ``Y`` and rows of ``G_W`` for the struts joining ``W`` (:meth:`_columns`:
+        held ones and one multi-column solve)."""
         assert self.F is not None
         if new.size == 0:
             return
@@ -891,12 +963,10 @@ class FaceTangent:
             GW = np.zeros((cap, cap))
             GW[:j0, :j0] = self._GW[:j0, :j0]
             self._Y, self._GW = Yc, GW
-        Y = self.F.solve(np.asarray(self.Bf[new].T.toarray()))
-        self.counters.n_solves += new.size
-        self._Y[:, j0:j1] = Y.reshape(-1, new.size)
+        self._Y[:, j0:j1] = self._columns(new)
         self.members = np.concatenate([self.members, new])
         self.pos[new] = np.arange(j0, j1)
-        g = np.asarray(self.Bf[self.members] @ self._Y[:, j0:j1])  # j1 × |new|
+        g = self.rows.dot(self.members, self._Y[:, j0:j1])  # j1 × |new|
         self._GW[:j1, j0:j1] = g
         self._GW[j0:j1, :j1] = g.T
         blk = self._GW[j0:j1, j0:j1]
@@ -967,7 +1037,7 @@ class FaceTangent:
     def _woodbury(self, y: FloatArray) -> FloatArray:
         if self._lu is None:
             return y
-        t = sla.lu_solve(self._lu, self.Bf[self.W] @ y, check_finite=False)
+        t = sla.lu_solve(self._lu, self.rows.dot(self.W, y), check_finite=False)
         full = np.zeros(self.members.size)
         full[self.pos[self.W]] = t
         return y - self._Y[:, : self.members.size] @ full  # type: ignore[no-any-return]
@@ -1023,3 +1093,26 @@ class FaceTangent:
             self._GW[:n, :n] = GW
         self.cooldown = int(cooldown)
         self.k_good = np.asarray(k_good, dtype=np.float64).copy() if k_good.size else None
+
+    def dump_ahead(self) -> tuple[IntArray, FloatArray, FloatArray]:
+        """What a checkpoint keeps of the columns solved ahead: the struts held, their
+        columns, and the last :meth:`expect` (empty if none). With them a resumed run solves
+        the same batches as an uninterrupted one (a column's last bits depend on its batch)."""
+        slots = np.flatnonzero(self._pre_ids >= 0)
+        score = np.zeros(0) if self._score is None else np.array(self._score, dtype=np.float64)
+        return self._pre_ids[slots].copy(), self._pre_Y[:, slots].copy(), score
+
+    def restore_ahead(self, ids: IntArray, Y: FloatArray, score: FloatArray) -> None:
+        """Rebuild what :meth:`dump_ahead` saved, after :meth:`restore`."""
+        self._score = np.asarray(score, dtype=np.float64).copy() if score.size else None
+        if self.F is None or ids.size == 0:
+            return
+        ids = np.asarray(ids, dtype=np.int64)
+        if ids.size > self._pre_ids.size:
+            raise ValueError(
+                f"ids: expected at most {self._pre_ids.size} columns held ahead, got {ids.size}"
+            )
+        slots = np.arange(ids.size)
+        self._pre_Y[:, slots] = Y
+        self._pre_ids[slots] = ids
+        self._pre_pos[ids] = slots
