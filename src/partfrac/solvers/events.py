@@ -361,6 +361,7 @@ class EventDriver:
         #: LCP face factors kept across increments (saved in checkpoints)
         self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
+        self._dissipation_memo: tuple[FloatArray, FloatArray] | None = None
         self.P_scale = law.strength_scale
 
     @functools.cached_property
@@ -1355,10 +1356,10 @@ class EventDriver:
         struts' forces at ``(Δ, st.kappa)`` where the caller has them)."""
         law = self.law
         E = float(law.stored_energy(delta, st.kappa, force).sum())
-        D = float(law.dissipated_energy(st.kappa).sum() + st.extra.sum())
+        D = float(self._dissipation(st.kappa).sum() + st.extra.sum())
         W = st.W
         err = (W - E - D - st.W_jump) / max(abs(W), 1e-300) if W > 0 else 0.0
-        states = st.states
+        counts = np.bincount(st.states, minlength=len(StrutState))
         return st.history.append(
             u=st.lam,
             P=load,
@@ -1372,13 +1373,29 @@ class EventDriver:
             n_events=n_ev,
             n_factorizations=self.tangent.counters.n_factorizations,
             n_solves=self.tangent.counters.n_solves,
-            n_elastic=int(np.count_nonzero(states == StrutState.ELASTIC)),
-            n_softening=int(np.count_nonzero(states == StrutState.SOFTENING)),
-            n_unloading=int(np.count_nonzero(states == StrutState.UNLOADING)),
-            n_open=int(np.count_nonzero(states == StrutState.OPEN)),
+            n_elastic=int(counts[StrutState.ELASTIC]),
+            n_softening=int(counts[StrutState.SOFTENING]),
+            n_unloading=int(counts[StrutState.UNLOADING]),
+            n_open=int(counts[StrutState.OPEN]),
             snapping=1.0 if (st.snapping or not stable) else 0.0,
             **self.problem.gauge_values(st.u),
         )
+
+    def _dissipation(self, kappa: FloatArray) -> FloatArray:
+        """Each strut's dissipated energy (N·mm) at the history ``kappa``: the law's
+        ``dissipated_energy``, evaluated again only where ``kappa`` changed since the last
+        call (a step moves the history of the softening struts only); the same values."""
+        memo = self._dissipation_memo
+        if memo is None or memo[0].shape != kappa.shape:
+            D = np.array(self.law.dissipated_energy(kappa), dtype=np.float64)
+            self._dissipation_memo = (np.array(kappa, dtype=np.float64), D)
+            return D
+        seen, D = memo
+        at = np.flatnonzero(seen != kappa)
+        if at.size:
+            D[at] = self.law.subset(at).dissipated_energy(kappa[at])
+            seen[at] = kappa[at]
+        return D
 
     def _snapshot(self, st: DriverState, step: int, delta: FloatArray, P: FloatArray) -> Snapshot:
         return Snapshot(
