@@ -1,0 +1,135 @@
+"""Session 9's per-event savings in 3D: columns solved ahead, and the unbounded descent's stop.
+
+Runs a whole 3D direct-tension run twice (or more) in one process, by default 3D 1A seed 0
+to 10 % of the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matched packing of
+``tension_3d.py --yade`` (the spheres it writes) to 20 % of the peak:
+
+* ``baseline``: the face tangent solves a strut's Woodbury column when the strut joins the
+  tangent's changes, one multi-column solve per increment for those struts only
+  (``tangent.FACE_PREFETCH = 0``), and the kink-space QP descent runs to L-BFGS-B's own stop
+  where it is unbounded (``complementarity.UNBOUNDED_QP = inf``);
+* ``ahead N``: the same solve also takes the columns of the N struts with the nearest events
+  (``FaceTangent.expect``), held until a strut among them joins (``FACE_PREFETCH = N``); the
+  descent stops once it is below ``−UNBOUNDED_QP · |q|²``.
+
+The rest of the session's changes (the drive's force and the load from the grip struts'
+columns, the kinks' branches on the kinks only, ``StrutRows``, the record's incremental
+dissipation) change no bit and are in both variants.
+
+It prints, per variant: steps, status, CPU time, sparse solves (columns), multi-column
+solve calls of the face tangent and the CPU time in them, columns solved ahead and used,
+factorizations, the final load and its difference from the baseline's; then the ratio of
+the CPU times. The machine's other load shows in both variants alike only if nothing else
+changes during the run: compare rows of one invocation, not across invocations.
+
+Run::
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py               # 3D 1A, ≈ 2 min
+    OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py --ahead 8 16 32
+    OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py --csv spheres_7996.csv \\
+        --box 135.01176085317442 50.62941031994041 50.62941031994041 --stop 0.2
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+import partfrac
+import partfrac.solvers.complementarity as complementarity
+from partfrac.solvers import tangent
+from partfrac.specimens.tension import direct_tension
+
+
+def _spec(args: argparse.Namespace) -> Any:
+    if args.csv is None:
+        return direct_tension(args.size, dim=3, seed=args.seed)
+    from partfrac.geometry import Box
+    from partfrac.io.particles_csv import read_particles_csv
+
+    box = Box(np.array(args.box)) if args.box else None
+    parts = read_particles_csv(args.csv, box) if box else read_particles_csv(args.csv)
+    return direct_tension(particles=parts, dim=3)
+
+
+def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
+    old = tangent.FACE_PREFETCH, complementarity.UNBOUNDED_QP
+    calls = [0, 0.0]
+    columns = tangent.FaceTangent._columns
+
+    def timed(self: Any, new: Any) -> Any:
+        c = time.process_time()
+        n = self.counters.n_solves
+        try:
+            return columns(self, new)
+        finally:
+            calls[0] += self.counters.n_solves > n
+            calls[1] += time.process_time() - c
+
+    tangent.FACE_PREFETCH = ahead
+    complementarity.UNBOUNDED_QP = np.inf if ahead == 0 else old[1]
+    tangent.FaceTangent._columns = timed  # type: ignore[method-assign]
+    try:
+        c0 = time.process_time()
+        res = partfrac.run(spec, stop_fraction=stop)
+        cpu = time.process_time() - c0
+    finally:
+        tangent.FACE_PREFETCH, complementarity.UNBOUNDED_QP = old
+        tangent.FaceTangent._columns = columns  # type: ignore[method-assign]
+    return {
+        "variant": "baseline" if ahead == 0 else f"ahead {ahead}",
+        "steps": res.history.n_steps,
+        "status": res.status,
+        "cpu_s": cpu,
+        "solves": res.counters["n_solves"],
+        "column_calls": calls[0],
+        "column_cpu_s": calls[1],
+        "ahead": int(res.counters.get("face_columns_ahead", 0)),
+        "ahead_used": int(res.counters.get("face_columns_ahead_used", 0)),
+        "factorizations": res.counters["n_factorizations"],
+        "final_N": float(res.P[-1]),
+        "balance": float(res.summary()["max_energy_balance_error"]),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--size", default="1A", help="3D paper specimen (default 1A)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--csv", default=None, help="spheres x,y,z,r (mm) instead of --size")
+    ap.add_argument("--box", type=float, nargs=3, default=None, help="box of --csv, mm")
+    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+    ap.add_argument("--ahead", type=int, nargs="+", default=[tangent.FACE_PREFETCH])
+    args = ap.parse_args(argv)
+    spec = _spec(args)
+    rows = [_run(spec, 0, args.stop)] + [_run(spec, a, args.stop) for a in args.ahead if a > 0]
+    cols = [
+        ("variant", "{}"),
+        ("steps", "{}"),
+        ("status", "{}"),
+        ("cpu_s", "{:.1f}"),
+        ("solves", "{}"),
+        ("column_calls", "{}"),
+        ("column_cpu_s", "{:.1f}"),
+        ("ahead", "{}"),
+        ("ahead_used", "{}"),
+        ("factorizations", "{}"),
+        ("final_N", "{:.10g}"),
+        ("balance", "{:.1e}"),
+    ]
+    print("| " + " | ".join(c for c, _ in cols) + " | final vs baseline |")
+    print("|" + "---|" * (len(cols) + 1))
+    base = rows[0]
+    for r in rows:
+        diff = abs(r["final_N"] - base["final_N"]) / abs(base["final_N"])
+        cells = [f.format(r[c]) for c, f in cols]
+        print("| " + " | ".join(cells) + f" | {diff:.1e} |")
+    for r in rows[1:]:
+        print(f"baseline / {r['variant']} CPU: {base['cpu_s'] / r['cpu_s']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
