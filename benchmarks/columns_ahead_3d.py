@@ -26,6 +26,7 @@ Run::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py               # 3D 1A, ≈ 2 min
     OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py --ahead 8 16 32
+    OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py --max-rank 192
     OPENBLAS_NUM_THREADS=1 python benchmarks/columns_ahead_3d.py --csv spheres_7996.csv \\
         --box 135.01176085317442 50.62941031994041 50.62941031994041 --stop 0.2
 """
@@ -103,7 +104,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--box", type=float, nargs=3, default=None, help="box of --csv, mm")
     ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
     ap.add_argument("--ahead", type=int, nargs="+", default=[tangent.FACE_PREFETCH])
+    ap.add_argument(
+        "--max-rank", type=int, default=None, help="the face tangent's max_rank (all variants)"
+    )
     args = ap.parse_args(argv)
+    if args.max_rank is not None:
+        defaults = list(tangent.FaceTangent.__init__.__defaults__ or ())
+        defaults[0] = args.max_rank  # max_rank, the first parameter with a default
+        tangent.FaceTangent.__init__.__defaults__ = tuple(defaults)
     spec = _spec(args)
     rows = [_run(spec, 0, args.stop)] + [_run(spec, a, args.stop) for a in args.ahead if a > 0]
     cols = [
