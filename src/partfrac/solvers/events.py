@@ -1439,9 +1439,13 @@ class EventDriver:
                 resume.face_cooldown,
                 resume.face_good,
             )
-            self.face.restore_ahead(resume.face_ahead, resume.face_ahead_Y, resume.face_score)
-            self.face.n_prefetched = resume.face_n_ahead
-            self.face.n_prefetch_hits = resume.face_n_ahead_used
+            self.face.restore_ahead(
+                resume.face_ahead,
+                resume.face_ahead_Y,
+                resume.face_score,
+                resume.face_n_ahead,
+                resume.face_n_ahead_used,
+            )
             self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
             self.n_face_active = resume.n_face_active
             self.n_face_unstable = resume.n_face_unstable
@@ -1554,9 +1558,13 @@ class EventDriver:
                 st.face_cooldown,
                 st.face_good,
             ) = self.face.dump()
-            st.face_ahead, st.face_ahead_Y, st.face_score = self.face.dump_ahead()
-            st.face_n_ahead = self.face.n_prefetched
-            st.face_n_ahead_used = self.face.n_prefetch_hits
+            (
+                st.face_ahead,
+                st.face_ahead_Y,
+                st.face_score,
+                st.face_n_ahead,
+                st.face_n_ahead_used,
+            ) = self.face.dump_ahead()
         st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
         st.n_face_active = self.n_face_active
         st.n_face_unstable = self.n_face_unstable

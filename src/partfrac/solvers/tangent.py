@@ -1094,16 +1094,26 @@ class FaceTangent:
         self.cooldown = int(cooldown)
         self.k_good = np.asarray(k_good, dtype=np.float64).copy() if k_good.size else None
 
-    def dump_ahead(self) -> tuple[IntArray, FloatArray, FloatArray]:
+    def dump_ahead(self) -> tuple[IntArray, FloatArray, FloatArray, int, int]:
         """What a checkpoint keeps of the columns solved ahead: the struts held, their
-        columns, and the last :meth:`expect` (empty if none). With them a resumed run solves
-        the same batches as an uninterrupted one (a column's last bits depend on its batch)."""
+        columns, the last :meth:`expect` (empty if none), and the counts of columns solved
+        ahead and used. With them a resumed run solves the same batches as an uninterrupted
+        one (a column's last bits depend on its batch)."""
         slots = np.flatnonzero(self._pre_ids >= 0)
         score = np.zeros(0) if self._score is None else np.array(self._score, dtype=np.float64)
-        return self._pre_ids[slots].copy(), self._pre_Y[:, slots].copy(), score
+        ids, Y = self._pre_ids[slots].copy(), self._pre_Y[:, slots].copy()
+        return ids, Y, score, self.n_prefetched, self.n_prefetch_hits
 
-    def restore_ahead(self, ids: IntArray, Y: FloatArray, score: FloatArray) -> None:
+    def restore_ahead(
+        self,
+        ids: IntArray,
+        Y: FloatArray,
+        score: FloatArray,
+        n_prefetched: int = 0,
+        n_prefetch_hits: int = 0,
+    ) -> None:
         """Rebuild what :meth:`dump_ahead` saved, after :meth:`restore`."""
+        self.n_prefetched, self.n_prefetch_hits = int(n_prefetched), int(n_prefetch_hits)
         self._score = np.asarray(score, dtype=np.float64).copy() if score.size else None
         if self.F is None or ids.size == 0:
             return
