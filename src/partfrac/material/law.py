@@ -383,3 +383,58 @@ class StrutLaw:
     def matrix_strain(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
         """Mean matrix-layer strain (Eq. 9 with the sign of Eq. 8): ``(Δ − P/S_a) / L_m``."""
         return (delta - self.force(delta, kappa) / self.S_a) / self.L_m
+
+
+class SplitLaw:
+    """A :class:`StrutLaw` evaluated on virgin struts by their closed forms and on the rest by
+    the law itself, on their subset: the same values, bit for bit, at a fraction of the cost
+    where most struts are virgin (a driver's struts away from the crack band).
+
+    A virgin strut (``κ = Δ_p``) that is not brittle has ``P = S Δ``, is on the elastic branch
+    left of ``Δ_p`` and on the softening one at or right of it, and stays on it between
+    ``(−∞, κ)`` (elastic) or ``(κ, Δ_f)`` (softening): each one or two array passes, where the
+    law's general selections take ten to twenty. The rest, damaged or brittle struts (a brittle
+    strut's ``Δ_f = Δ_p`` makes it broken at once), go through the law's own methods on
+    ``law.subset``, kept while the set is the same (damage only grows).
+    """
+
+    def __init__(self, law: StrutLaw) -> None:
+        self.law = law
+        self._brittle = law.snapback if law.n_snapback else None
+        self._idx: IntArray | None = None
+        self._sub: StrutLaw | None = None
+
+    def rest(self, kappa: FloatArray) -> tuple[IntArray, StrutLaw]:
+        """``(idx, law.subset(idx))`` for the struts that are damaged or brittle at ``κ``."""
+        mask = kappa > self.law.d_p
+        if self._brittle is not None:
+            mask |= self._brittle
+        idx = np.flatnonzero(mask)
+        if self._idx is None or self._idx.size != idx.size or not np.array_equal(self._idx, idx):
+            self._idx, self._sub = idx, self.law.subset(idx)
+        assert self._sub is not None
+        return idx, self._sub
+
+    def force(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
+        """:meth:`StrutLaw.force`, N."""
+        idx, sub = self.rest(kappa)
+        out = self.law.S * delta
+        out[idx] = sub.force(delta[idx], kappa[idx])
+        return out
+
+    def branch(self, delta: FloatArray, kappa: FloatArray) -> NDArray[np.int8]:
+        """:meth:`StrutLaw.branch` to the right (``side = +1``)."""
+        idx, sub = self.rest(kappa)
+        out = np.where(delta >= kappa, np.int8(Branch.SOFTENING), np.int8(Branch.ELASTIC))
+        out[idx] = sub.branch(delta[idx], kappa[idx])
+        return out
+
+    def bounds(self, branch: NDArray[np.int8], kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`StrutLaw.bounds`, mm, for branches a strut can have: a virgin one is elastic
+        or softening (those are the only branches :meth:`StrutLaw.branch` gives it)."""
+        idx, sub = self.rest(kappa)
+        soft = branch == Branch.SOFTENING
+        lo = np.where(soft, kappa, -np.inf)
+        hi = np.where(soft, self.law.d_f, kappa)
+        lo[idx], hi[idx] = sub.bounds(branch[idx], kappa[idx])
+        return lo, hi

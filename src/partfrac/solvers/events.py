@@ -52,7 +52,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.loading.problem import Problem
-from partfrac.material.law import Branch
+from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
 from partfrac.solvers.linear import (
     SingularStiffnessError,
@@ -250,6 +250,41 @@ class RunOutcome:
     stats: dict[str, float] = field(default_factory=dict)
 
 
+def _nearest_kinks(
+    law: StrutLaw, delta: FloatArray, kappa: FloatArray, eta: FloatArray
+) -> tuple[NDArray[np.bool_], FloatArray]:
+    """``(flag, kv)`` of the struts of ``law``: each strut's nearest kink (``κ``, ``Δ_pl``,
+    0; mm) and whether it lies within ``2 η`` of it, by the general rule."""
+    broken = kappa >= law.d_f
+    damaged = law.damaged(kappa)
+    # the nearest of each strut's kinks, the first of equals (as an argmin over the
+    # candidates in this order), by running selections: no stacked 3 × m arrays
+    kv = np.where(broken, np.inf, kappa)
+    d = np.abs(kv - delta)
+    cands = [np.where(damaged, 0.0, np.inf)]
+    if not law.secant:
+        cands.insert(0, np.where(damaged & ~broken, law.delta_pl(kappa), np.inf))
+    for c in cands:
+        dc = np.abs(c - delta)
+        nearer = dc < d
+        kv = np.where(nearer, c, kv)
+        d = np.where(nearer, dc, d)
+    return d <= 2.0 * eta, kv
+
+
+def _states(law: StrutLaw, kappa: FloatArray, branch: NDArray[np.int8]) -> NDArray[np.int8]:
+    """SPEC §6 states of the struts of ``law`` from their history and branch."""
+    return np.where(
+        ~law.damaged(kappa),
+        StrutState.ELASTIC,
+        np.where(
+            kappa >= law.d_f,
+            StrutState.OPEN,
+            np.where(branch == Branch.SOFTENING, StrutState.SOFTENING, StrutState.UNLOADING),
+        ),
+    ).astype(np.int8)
+
+
 def _soft(sides: _Sides, kinks: IntArray) -> tuple[FloatArray, FloatArray]:
     """Soft sides (±1.0) and the law's own soft tangents of the kinks (not ``k_base − c``,
     which rounds differently: faces the LCP accepted compare equal to these)."""
@@ -313,6 +348,9 @@ class EventDriver:
         self.options = SolverOptions() if options is None else options
         law = problem.law
         self.law = law
+        #: the law on virgin struts by closed forms, on the rest by the law (the same bits)
+        self.split = SplitLaw(law)
+        self._brittle = law.n_snapback > 0
         B = problem.network.B.tocsr()
         self.B = B
         self.free = problem.free
@@ -405,22 +443,14 @@ class EventDriver:
         return np.asarray(self.T @ q).ravel() + lam * self.problem.g
 
     def _kinks(self, delta: FloatArray, kappa: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
-        law = self.law
-        broken = kappa >= law.d_f
-        damaged = law.damaged(kappa)
-        # the nearest of each strut's kinks, the first of equals (as an argmin over the
-        # candidates in this order), by running selections: no stacked 3 × m arrays
-        kv = np.where(broken, np.inf, kappa)
-        d = np.abs(kv - delta)
-        cands = [np.where(damaged, 0.0, np.inf)]
-        if not law.secant:
-            cands.insert(0, np.where(damaged & ~broken, law.delta_pl(kappa), np.inf))
-        for c in cands:
-            dc = np.abs(c - delta)
-            nearer = dc < d
-            kv = np.where(nearer, c, kv)
-            d = np.where(nearer, dc, d)
-        return d <= 2.0 * self.eta, kv
+        """``(flag, kv)``: the struts within the kink tolerance of a kink and each strut's
+        nearest kink, mm. A virgin strut's only kink is ``κ = Δ_p``; the others' by
+        :func:`_nearest_kinks` on their subset."""
+        idx, sub = self.split.rest(kappa)
+        kv = kappa.copy()
+        flag = np.abs(kappa - delta) <= 2.0 * self.eta
+        flag[idx], kv[idx] = _nearest_kinks(sub, delta[idx], kappa[idx], self.eta[idx])
+        return flag, kv
 
     def _update_kappa(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
         """History update, with a strut that ended a step within the kink tolerance of its
@@ -900,7 +930,7 @@ class EventDriver:
         law = self.law
         # each strut's branch and tangent to the right and the left of where it is: the
         # same off the kinks (flag), so evaluated once for all and again on the kinks only
-        br_p = law.branch(delta, kappa)
+        br_p = self.split.branch(delta, kappa)
         k_p = law.tangent(br_p, kappa)
         br_m, k_m = br_p.copy(), k_p.copy()
         at = np.flatnonzero(flag)
@@ -1085,16 +1115,10 @@ class EventDriver:
 
     def _classify(self, kappa: FloatArray, branch: NDArray[np.int8]) -> NDArray[np.int8]:
         """SPEC §6 states from the history and the branch of the step that ended there."""
-        law = self.law
-        return np.where(
-            ~law.damaged(kappa),
-            StrutState.ELASTIC,
-            np.where(
-                kappa >= law.d_f,
-                StrutState.OPEN,
-                np.where(branch == Branch.SOFTENING, StrutState.SOFTENING, StrutState.UNLOADING),
-            ),
-        ).astype(np.int8)
+        idx, sub = self.split.rest(kappa)  # the others are virgin: elastic
+        out = np.full(kappa.shape, StrutState.ELASTIC, dtype=np.int8)
+        out[idx] = _states(sub, kappa[idx], branch[idx])
+        return out
 
     # ------------------------------------------------------------------ jumps
     def _potential(
@@ -1596,12 +1620,16 @@ class EventDriver:
             kappa = st.kappa
             # brittle (snapback) struts that reached their strength: start releasing them
             hit = (
-                law.snapback
-                & ~law.damaged(kappa)
-                & (delta >= law.d_p - 2.0 * self.eta)
-                & (st.rate_sign > 0)
+                (
+                    law.snapback
+                    & ~law.damaged(kappa)
+                    & (delta >= law.d_p - 2.0 * self.eta)
+                    & (st.rate_sign > 0)
+                )
+                if self._brittle
+                else None
             )
-            if hit.any():
+            if hit is not None and hit.any():
                 st.F_ext[hit] = law.force(delta, kappa)[hit]
                 kappa[hit] = np.inf
                 st.n_releases += int(hit.sum())
@@ -1677,7 +1705,7 @@ class EventDriver:
                 st.snapping = True
                 st.lam_max = st.lam
             # distance to the next event of each strut
-            lo, hi = law.bounds(inc.branch, kappa)
+            lo, hi = self.split.bounds(inc.branch, kappa)
             d_ref = np.where(flag, kv, delta)
             r = inc.rates
             rmax = float(np.abs(r).max()) if r.size else 0.0
@@ -1719,7 +1747,7 @@ class EventDriver:
             F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
             delta_new = self.B @ u_new
             kappa_new = self._update_kappa(delta_new, kappa)
-            P_new = law.force(delta_new, kappa_new)
+            P_new = self.split.force(delta_new, kappa_new)
             # Newton correction with the piece's tangent
             res = 0.0
             for _ in range(6):
@@ -1731,7 +1759,7 @@ class EventDriver:
                 u_new += self._full(self._solve_tangent(inc, -rf), 0.0)
                 delta_new = self.B @ u_new
                 kappa_new = self._update_kappa(delta_new, kappa)
-                P_new = law.force(delta_new, kappa_new)
+                P_new = self.split.force(delta_new, kappa_new)
             else:
                 load = self._load(P_new + F_new)
             # energies: exact trapezoids on a linear piece

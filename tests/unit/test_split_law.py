@@ -1,0 +1,75 @@
+"""``SplitLaw``: the strut law on virgin struts by closed forms and on the rest by the law on
+their subset. It replaces the law's general selections in the event driver's loop, so its
+values must be the law's, bit for bit (the same elementwise arithmetic on each strut): the
+oracle is ``StrutLaw`` itself on every strut. The states cover virgin struts on both sides of
+their strength, damaged ones on every branch, broken ones, brittle (snapback) struts and
+both unloading rules; the set of damaged struts changes between calls, also by a change in
+place of the same ``κ`` array (the subset must not be kept beyond its set)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import partfrac
+from partfrac.material.law import Matrix, SplitLaw, StrutLaw
+from partfrac.solvers.events import EventDriver, _states
+
+
+def _law(unloading: str, rng: np.random.Generator, m: int = 400) -> StrutLaw:
+    L_i, L_j = rng.uniform(0.5, 6.0, m), rng.uniform(0.5, 6.0, m)
+    L_m = rng.uniform(0.05, 2.0, m)
+    L_m[rng.random(m) < 0.1] = 400.0  # long layers: Δ_f ≤ Δ_p, brittle struts
+    A = rng.uniform(1.0, 100.0, m)
+    return StrutLaw.from_segments(L_i, L_j, L_m, A, Matrix(unloading=unloading))
+
+
+def _states_of(law: StrutLaw, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    m = law.n_struts
+    kappa = law.initial_kappa()
+    dmg = rng.random(m) < 0.3
+    kappa = np.where(dmg, law.d_p + rng.uniform(0.0, 1.0, m) * (law.d_f - law.d_p), kappa)
+    kappa = np.where(dmg & (rng.random(m) < 0.2), law.d_f, kappa)
+    kappa = np.where(law.snapback & (rng.random(m) < 0.3), np.inf, kappa)  # released
+    d_pl = np.where(np.isfinite(kappa), law.delta_pl(kappa), 0.0)
+    finite = np.where(np.isfinite(kappa), kappa, law.d_p)
+    at = np.choose(rng.integers(0, 4, m), [finite, d_pl, np.zeros(m), law.d_p])
+    delta = at + law.d_p * rng.choice([0.0, 1e-3, -1e-3, 0.5, -0.5, 2.0], m)
+    return delta, kappa
+
+
+@pytest.mark.parametrize("unloading", ["parallel", "secant"])
+def test_split_law_equals_the_law_bit_for_bit(unloading: str) -> None:
+    rng = np.random.default_rng(7)
+    law = _law(unloading, rng)
+    assert 0 < law.n_snapback < law.n_struts
+    split = SplitLaw(law)
+    for _ in range(12):
+        delta, kappa = _states_of(law, rng)
+        assert (kappa == law.d_p).any() and (kappa > law.d_p).any()
+        assert np.array_equal(split.force(delta, kappa), law.force(delta, kappa))
+        br = split.branch(delta, kappa)
+        assert np.array_equal(br, law.branch(delta, kappa))
+        # bounds on every branch the law gives a strut, to either side of where it is
+        side = rng.choice(np.array([-1, 1], dtype=np.int8), law.n_struts)
+        b = law.branch(delta, kappa, side)
+        lo, hi = split.bounds(b, kappa)
+        want_lo, want_hi = law.bounds(b, kappa)
+        assert np.array_equal(lo, want_lo) and np.array_equal(hi, want_hi)
+        assert len(np.unique(b)) >= 4
+        # damage in place: the same array, one more damaged strut
+        virgin = np.flatnonzero((kappa == law.d_p) & ~law.snapback)
+        kappa[virgin[0]] = 0.5 * (law.d_p[virgin[0]] + law.d_f[virgin[0]])
+        assert np.array_equal(split.force(delta, kappa), law.force(delta, kappa))
+
+
+def test_driver_kinks_and_states_on_the_split_equal_the_whole_law() -> None:
+    drv = EventDriver(partfrac.direct_tension("1A", seed=0).problem)
+    law = drv.law
+    rng = np.random.default_rng(3)
+    m = law.n_struts
+    kappa = np.where(rng.random(m) < 0.2, law.d_p * 1.5, law.d_p)
+    kappa = np.where(rng.random(m) < 0.05, law.d_f, kappa)
+    delta = np.where(rng.random(m) < 0.5, kappa, law.d_p * rng.uniform(-2, 2, m))
+    branch = law.branch(delta, kappa, rng.choice(np.array([-1, 1], dtype=np.int8), m))
+    assert np.array_equal(drv._classify(kappa, branch), _states(law, kappa, branch))
