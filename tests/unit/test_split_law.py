@@ -13,7 +13,7 @@ import pytest
 
 import partfrac
 from partfrac.material.law import Matrix, SplitLaw, StrutLaw
-from partfrac.solvers.events import EventDriver, _states
+from partfrac.solvers.events import EventDriver, _nearest_kinks, _states
 
 
 def _law(unloading: str, rng: np.random.Generator, m: int = 400) -> StrutLaw:
@@ -72,4 +72,10 @@ def test_driver_kinks_and_states_on_the_split_equal_the_whole_law() -> None:
     kappa = np.where(rng.random(m) < 0.05, law.d_f, kappa)
     delta = np.where(rng.random(m) < 0.5, kappa, law.d_p * rng.uniform(-2, 2, m))
     branch = law.branch(delta, kappa, rng.choice(np.array([-1, 1], dtype=np.int8), m))
+    assert np.array_equal(drv._classify(kappa, branch), _states(law, kappa, branch))
+    # every strut damaged: the driver takes the whole law without gathers, the same values
+    kappa = law.d_p * rng.uniform(1.01, 3.0, m)
+    flag, kv = drv._kinks(delta, kappa)
+    want_flag, want_kv = _nearest_kinks(law, delta, kappa, drv.eta)
+    assert np.array_equal(flag, want_flag) and np.array_equal(kv, want_kv)
     assert np.array_equal(drv._classify(kappa, branch), _states(law, kappa, branch))

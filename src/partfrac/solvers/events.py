@@ -447,6 +447,8 @@ class EventDriver:
         nearest kink, mm. A virgin strut's only kink is ``κ = Δ_p``; the others' by
         :func:`_nearest_kinks` on their subset."""
         idx, sub = self.split.rest(kappa)
+        if idx.size == kappa.size:  # every strut damaged: no gathers
+            return _nearest_kinks(sub, delta, kappa, self.eta)
         kv = kappa.copy()
         flag = np.abs(kappa - delta) <= 2.0 * self.eta
         flag[idx], kv[idx] = _nearest_kinks(sub, delta[idx], kappa[idx], self.eta[idx])
@@ -1116,6 +1118,8 @@ class EventDriver:
     def _classify(self, kappa: FloatArray, branch: NDArray[np.int8]) -> NDArray[np.int8]:
         """SPEC §6 states from the history and the branch of the step that ended there."""
         idx, sub = self.split.rest(kappa)  # the others are virgin: elastic
+        if idx.size == kappa.size:
+            return _states(sub, kappa, branch)
         out = np.full(kappa.shape, StrutState.ELASTIC, dtype=np.int8)
         out[idx] = _states(sub, kappa[idx], branch[idx])
         return out

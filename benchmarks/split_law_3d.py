@@ -1,0 +1,123 @@
+"""Session 10's per-event saving in 3D: the strut law split between virgin and damaged struts.
+
+Runs a whole 3D direct-tension run twice in one process, by default 3D 1A seed 0 to 10 % of
+the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matched packing of
+``tension_3d.py --yade`` (the spheres it writes) to 20 % of the peak:
+
+* ``whole law``: the event driver evaluates the law's force, branch, bounds, kinks and
+  states on every strut by the law's general selections (an adapter with
+  :class:`partfrac.material.law.SplitLaw`'s methods that calls the whole ``StrutLaw``: the
+  code path before session 10);
+* ``split``: the driver's own :class:`SplitLaw`: virgin struts by their closed forms, the
+  damaged (and brittle) ones by the law on their subset.
+
+The two must give the same run bit for bit (the column ``same bits``: every step's load,
+control and energy-balance error equal). It prints steps, status, CPU time, the final load,
+the largest damaged fraction, then the ratio of the CPU times. Compare rows of one
+invocation, not across invocations (the machine's other load changes both).
+
+Run::
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/split_law_3d.py               # 3D 1A, ≈ 1 min
+    OPENBLAS_NUM_THREADS=1 python benchmarks/split_law_3d.py --csv spheres_7996.csv \\
+        --box 135.01176085317442 50.62941031994041 50.62941031994041 --stop 0.2
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+import partfrac
+from partfrac.material.law import SplitLaw, StrutLaw
+from partfrac.solvers import events
+from partfrac.specimens.tension import direct_tension
+
+
+class WholeLaw(SplitLaw):
+    """The baseline: :class:`SplitLaw`'s methods on the whole law, every strut the "rest"."""
+
+    def rest(self, kappa: Any) -> tuple[Any, StrutLaw]:
+        return np.arange(self.law.n_struts), self.law
+
+    def force(self, delta: Any, kappa: Any) -> Any:
+        return self.law.force(delta, kappa)
+
+    def branch(self, delta: Any, kappa: Any) -> Any:
+        return self.law.branch(delta, kappa)
+
+    def bounds(self, branch: Any, kappa: Any) -> Any:
+        return self.law.bounds(branch, kappa)
+
+
+def _spec(args: argparse.Namespace) -> Any:
+    if args.csv is None:
+        return direct_tension(args.size, dim=3, seed=args.seed)
+    from partfrac.geometry import Box
+    from partfrac.io.particles_csv import read_particles_csv
+
+    box = Box(np.array(args.box)) if args.box else None
+    parts = read_particles_csv(args.csv, box) if box else read_particles_csv(args.csv)
+    return direct_tension(particles=parts, dim=3)
+
+
+def _run(spec: Any, whole: bool, stop: float) -> dict[str, Any]:
+    original = events.EventDriver.__init__
+
+    def init(self: events.EventDriver, *a: Any, **k: Any) -> None:
+        original(self, *a, **k)
+        if whole:
+            self.split = WholeLaw(self.law)
+
+    events.EventDriver.__init__ = init  # type: ignore[method-assign]
+    try:
+        c0 = time.process_time()
+        res = partfrac.run(spec, stop_fraction=stop)
+        cpu = time.process_time() - c0
+    finally:
+        events.EventDriver.__init__ = original  # type: ignore[method-assign]
+    h = res.history
+    damaged = (h.column("n_softening") + h.column("n_unloading") + h.column("n_open")).max()
+    return {
+        "variant": "whole law" if whole else "split",
+        "steps": h.n_steps,
+        "status": res.status,
+        "cpu_s": cpu,
+        "final_N": float(h.column("P")[-1]),
+        "damaged": float(damaged) / spec.problem.law.n_struts,
+        "cols": [h.column(c).copy() for c in ("P", "u", "energy_balance_error")],
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--size", default="1A", help="3D paper specimen (default 1A)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--csv", default=None, help="spheres x,y,z,r (mm) instead of --size")
+    ap.add_argument("--box", type=float, nargs=3, default=None, help="box of --csv, mm")
+    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+    a = ap.parse_args(argv)
+    spec = _spec(a)
+    print(
+        f"# {a.csv or '3D ' + a.size}: {spec.problem.law.n_struts} struts, "
+        f"{spec.problem.free.size} free DOF"
+    )
+    rows = [_run(spec, True, a.stop), _run(spec, False, a.stop)]
+    base = rows[0]
+    print("| variant | steps | status | CPU [s] | final load [N] | most damaged | same bits |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        pairs = zip(r["cols"], base["cols"], strict=True)
+        same = all(x.shape == y.shape and np.array_equal(x, y) for x, y in pairs)
+        print(
+            f"| {r['variant']} | {r['steps']} | {r['status']} | {r['cpu_s']:.1f} | "
+            f"{r['final_N']:.10g} | {100 * r['damaged']:.1f} % | {'yes' if same else 'NO'} |"
+        )
+    print(f"whole law / split CPU: {base['cpu_s'] / rows[1]['cpu_s']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
