@@ -45,7 +45,17 @@ from partfrac.solvers import tangent
 from partfrac.specimens.tension import direct_tension
 
 
-def _spec(args: argparse.Namespace) -> Any:
+def add_specimen_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options that choose the 3D model (shared with ``split_law_3d.py``)."""
+    ap.add_argument("--size", default="1A", help="3D paper specimen (default 1A)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--csv", default=None, help="spheres x,y,z,r (mm) instead of --size")
+    ap.add_argument("--box", type=float, nargs=3, default=None, help="box of --csv, mm")
+    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+
+
+def spec_of(args: argparse.Namespace) -> Any:
+    """The direct-tension spec the options of :func:`add_specimen_arguments` name."""
     if args.csv is None:
         return direct_tension(args.size, dim=3, seed=args.seed)
     from partfrac.geometry import Box
@@ -98,11 +108,7 @@ def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--size", default="1A", help="3D paper specimen (default 1A)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--csv", default=None, help="spheres x,y,z,r (mm) instead of --size")
-    ap.add_argument("--box", type=float, nargs=3, default=None, help="box of --csv, mm")
-    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+    add_specimen_arguments(ap)
     ap.add_argument("--ahead", type=int, nargs="+", default=[tangent.FACE_PREFETCH])
     ap.add_argument(
         "--max-rank", type=int, default=None, help="the face tangent's max_rank (all variants)"
@@ -112,7 +118,7 @@ def main(argv: list[str] | None = None) -> None:
         defaults = list(tangent.FaceTangent.__init__.__defaults__ or ())
         defaults[0] = args.max_rank  # max_rank, the first parameter with a default
         tangent.FaceTangent.__init__.__defaults__ = tuple(defaults)
-    spec = _spec(args)
+    spec = spec_of(args)
     rows = [_run(spec, 0, args.stop)] + [_run(spec, a, args.stop) for a in args.ahead if a > 0]
     cols = [
         ("variant", "{}"),

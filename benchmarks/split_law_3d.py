@@ -30,11 +30,11 @@ import time
 from typing import Any
 
 import numpy as np
+from columns_ahead_3d import add_specimen_arguments, spec_of  # a sibling script
 
 import partfrac
 from partfrac.material.law import SplitLaw, StrutLaw
 from partfrac.solvers import events
-from partfrac.specimens.tension import direct_tension
 
 
 class WholeLaw(SplitLaw):
@@ -51,17 +51,6 @@ class WholeLaw(SplitLaw):
 
     def bounds(self, branch: Any, kappa: Any) -> Any:
         return self.law.bounds(branch, kappa)
-
-
-def _spec(args: argparse.Namespace) -> Any:
-    if args.csv is None:
-        return direct_tension(args.size, dim=3, seed=args.seed)
-    from partfrac.geometry import Box
-    from partfrac.io.particles_csv import read_particles_csv
-
-    box = Box(np.array(args.box)) if args.box else None
-    parts = read_particles_csv(args.csv, box) if box else read_particles_csv(args.csv)
-    return direct_tension(particles=parts, dim=3)
 
 
 def _run(spec: Any, whole: bool, stop: float) -> dict[str, Any]:
@@ -94,13 +83,9 @@ def _run(spec: Any, whole: bool, stop: float) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--size", default="1A", help="3D paper specimen (default 1A)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--csv", default=None, help="spheres x,y,z,r (mm) instead of --size")
-    ap.add_argument("--box", type=float, nargs=3, default=None, help="box of --csv, mm")
-    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+    add_specimen_arguments(ap)
     a = ap.parse_args(argv)
-    spec = _spec(a)
+    spec = spec_of(a)
     print(
         f"# {a.csv or '3D ' + a.size}: {spec.problem.law.n_struts} struts, "
         f"{spec.problem.free.size} free DOF"
