@@ -400,15 +400,16 @@ class SplitLaw:
 
     def __init__(self, law: StrutLaw) -> None:
         self.law = law
-        self._brittle = law.snapback if law.n_snapback else None
+        #: the brittle (snapback) struts, None where the law has none
+        self.brittle = law.snapback if law.n_snapback else None
         self._idx: IntArray | None = None
         self._sub: StrutLaw | None = None
 
     def rest(self, kappa: FloatArray) -> tuple[IntArray, StrutLaw]:
         """``(idx, law.subset(idx))`` for the struts that are damaged or brittle at ``κ``."""
         mask = kappa > self.law.d_p
-        if self._brittle is not None:
-            mask |= self._brittle
+        if self.brittle is not None:
+            mask |= self.brittle
         idx = np.flatnonzero(mask)
         if self._idx is None or self._idx.size != idx.size or not np.array_equal(self._idx, idx):
             self._idx, self._sub = idx, self.law.subset(idx)

@@ -350,7 +350,6 @@ class EventDriver:
         self.law = law
         #: the law on virgin struts by closed forms, on the rest by the law (the same bits)
         self.split = SplitLaw(law)
-        self._brittle = law.n_snapback > 0
         B = problem.network.B.tocsr()
         self.B = B
         self.free = problem.free
@@ -1623,21 +1622,18 @@ class EventDriver:
                 break
             kappa = st.kappa
             # brittle (snapback) struts that reached their strength: start releasing them
-            hit = (
-                (
+            if self.split.brittle is not None:
+                hit = (
                     law.snapback
                     & ~law.damaged(kappa)
                     & (delta >= law.d_p - 2.0 * self.eta)
                     & (st.rate_sign > 0)
                 )
-                if self._brittle
-                else None
-            )
-            if hit is not None and hit.any():
-                st.F_ext[hit] = law.force(delta, kappa)[hit]
-                kappa[hit] = np.inf
-                st.n_releases += int(hit.sum())
-                P_strut = law.force(delta, kappa)
+                if hit.any():
+                    st.F_ext[hit] = law.force(delta, kappa)[hit]
+                    kappa[hit] = np.inf
+                    st.n_releases += int(hit.sum())
+                    P_strut = law.force(delta, kappa)
             F_ext = st.F_ext
             releasing = F_ext > 0
             if releasing.any():
