@@ -66,6 +66,20 @@ def spec_of(args: argparse.Namespace) -> Any:
     return direct_tension(particles=parts, dim=3)
 
 
+def print_specimen(args: argparse.Namespace, spec: Any) -> None:
+    """The header line of a same-process comparison: the model's struts and free DOFs."""
+    print(
+        f"# {args.csv or '3D ' + args.size}: {spec.problem.law.n_struts} struts, "
+        f"{spec.problem.free.size} free DOF"
+    )
+
+
+def same_bits(row: dict[str, Any], base: dict[str, Any]) -> bool:
+    """Whether two runs' recorded columns (``row["cols"]``) are equal bit for bit."""
+    pairs = zip(row["cols"], base["cols"], strict=True)
+    return all(x.shape == y.shape and np.array_equal(x, y) for x, y in pairs)
+
+
 def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
     old = tangent.FACE_PREFETCH, complementarity.UNBOUNDED_QP
     calls = [0, 0.0]

@@ -30,7 +30,12 @@ import time
 from typing import Any
 
 import numpy as np
-from columns_ahead_3d import add_specimen_arguments, spec_of  # a sibling script
+from columns_ahead_3d import (  # a sibling script
+    add_specimen_arguments,
+    print_specimen,
+    same_bits,
+    spec_of,
+)
 
 import partfrac
 from partfrac.material.law import SplitLaw, StrutLaw
@@ -86,17 +91,13 @@ def main(argv: list[str] | None = None) -> None:
     add_specimen_arguments(ap)
     a = ap.parse_args(argv)
     spec = spec_of(a)
-    print(
-        f"# {a.csv or '3D ' + a.size}: {spec.problem.law.n_struts} struts, "
-        f"{spec.problem.free.size} free DOF"
-    )
+    print_specimen(a, spec)
     rows = [_run(spec, True, a.stop), _run(spec, False, a.stop)]
     base = rows[0]
     print("| variant | steps | status | CPU [s] | final load [N] | most damaged | same bits |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        pairs = zip(r["cols"], base["cols"], strict=True)
-        same = all(x.shape == y.shape and np.array_equal(x, y) for x, y in pairs)
+        same = same_bits(r, base)
         print(
             f"| {r['variant']} | {r['steps']} | {r['status']} | {r['cpu_s']:.1f} | "
             f"{r['final_N']:.10g} | {100 * r['damaged']:.1f} % | {'yes' if same else 'NO'} |"

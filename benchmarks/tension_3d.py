@@ -13,6 +13,13 @@ d < 1.65 (r_i + r_j) as in partfrac, rigid grips of width β r_max at both ends,
 0.05 /s, stop at 20 % of the peak after the peak), and prints both wall times and their ratio.
 Where ``yade`` is not installed the comparison is skipped with a message.
 
+``--side-by-side`` runs them at the same time instead, each on its own core: Yade once, and
+partfrac again and again on the same spheres for as long as Yade runs. The speed of this
+machine drifts by up to 2× within an hour (BENCHMARKS.md, session 10), so two runs one after
+the other can see different machines; side by side both see the same one. It prints every
+partfrac run that ended while Yade was still running, and the ratios of Yade's wall time to
+the slowest of them (the claim) and to their median.
+
 The model and the loading differ (CPM: explicit dynamics with damping, links with shear and
 one softening strain; partfrac: quasi-static, exact, axial struts whose softening is
 regularised by G_f); only the particle count, the packing and the stopping rule are matched.
@@ -28,6 +35,7 @@ Run (small by default: 3D 1A only)::
     OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py
     OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py --sizes 1A 2A 3A --max-wall 1500
     OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py --sizes --yade 8000
+    OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py --sizes --yade 8000 --side-by-side
 
 ``--max-wall S`` stops a run after S seconds of solver wall time (status ``wall_limit``; the
 row then shows how far it got).
@@ -40,6 +48,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -223,7 +232,65 @@ def _table(rows: list[dict]) -> None:
         print("| " + " | ".join(f.format(r[c]) if c in r else "" for c, f in cols) + " |")
 
 
-def yade_comparison(n: int, seed: int, max_wall: float, work: Path) -> None:
+def _yade_row(out: Path, proc_s: float) -> dict:
+    y = json.loads(out.read_text())
+    print(
+        f"Yade CPM: {y['n_spheres']} spheres, {y['n_links']} links, {y['steps']} time steps "
+        f"(dt {y['dt']:.3g} s), status {y['status']}, last/peak {y['last_over_peak']:.3f}, "
+        f"wall {y['wall_s']:.1f} s (process {proc_s:.1f} s)"
+    )
+    return y
+
+
+def _side_by_side(cmd: list[str], work: Path, out: Path, ours_args: list[str]) -> None:
+    """Yade in the background; partfrac's run repeated in the foreground until Yade ends."""
+    t = time.perf_counter()
+    log = (work / "yade.log").open("w")
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=work)
+    rows: list[dict] = []
+    late: list[dict] = []
+    while True:
+        row = _subprocess_row(ours_args)
+        ended_alone = proc.poll() is not None
+        (late if ended_alone else rows).append(row)
+        print(
+            f"partfrac run {len(rows) + len(late)}: {row['steps']} steps, {row['status']}, "
+            f"wall {row['wall_s']:.1f} s"
+            + (" (Yade had ended: not counted)" if ended_alone else " (beside Yade)"),
+            flush=True,
+        )
+        if ended_alone:
+            break
+    proc.wait()
+    log.close()
+    total = time.perf_counter() - t
+    if not out.exists():
+        print(f"yade failed ({proc.returncode}): see {work / 'yade.log'}")
+        return
+    y = _yade_row(out, total)
+    if not rows:
+        print(
+            "no partfrac run ended while Yade ran: Yade / partfrac wall time < 1 "
+            f"(Yade {y['wall_s']:.1f} s, partfrac {late[0]['wall_s']:.1f} s)"
+        )
+        return
+    walls = sorted(r["wall_s"] for r in rows)
+    done = all(r["status"] == "completed" for r in rows) and y["status"] == "completed"
+    print(
+        f"partfrac beside Yade: {len(rows)} runs of {rows[0]['steps']} load steps, wall "
+        f"min {walls[0]:.1f} / median {float(statistics.median(walls)):.1f} / "
+        f"max {walls[-1]:.1f} s"
+    )
+    print(
+        f"Yade / partfrac wall time, side by side: {y['wall_s'] / walls[-1]:.2f} against the "
+        f"slowest run, {y['wall_s'] / float(statistics.median(walls)):.2f} against the median"
+        + ("" if done else " (not all completed)")
+    )
+
+
+def yade_comparison(
+    n: int, seed: int, max_wall: float, work: Path, side_by_side: bool = False
+) -> None:
     import numpy as np
 
     from partfrac.geometry import Box, Gradation, pack_random
@@ -245,33 +312,31 @@ def yade_comparison(n: int, seed: int, max_wall: float, work: Path) -> None:
         f"{L:.1f} × {d:.1f} × {d:.1f} mm ({csv})"
     )
     lengths = [str(v) for v in box.lengths]
-    ours = _subprocess_row(
-        ["--csv", str(csv), "--box", *lengths, "--stop", "0.2", "--max-wall", str(max_wall)]
-    )
-    print(json.dumps(ours), flush=True)  # the row as measured, whatever the table does
-    _table([ours])
+    ours_args = ["--csv", str(csv), "--box", *lengths, "--stop", "0.2", "--max-wall", str(max_wall)]
     yade = shutil.which("yade")
-    if yade is None:
-        print("yade is not installed (Debian: apt-get install yade): Yade comparison skipped")
-        return
     script = work / "cpm_tension.py"
     script.write_text(YADE_SCRIPT)
     out = work / "yade.json"
+    out.unlink(missing_ok=True)
     grip = 1.65 * 6.0
-    cmd = [yade, "-j1", "-n", "-x", str(script), str(csv), str(out), str(grip), "0.2", "0.05"]
-    cmd += [str(max_wall), str(L), str(d)]
+    cmd = [str(yade), "-j1", "-n", "-x", str(script), str(csv), str(out), str(grip), "0.2"]
+    cmd += ["0.05", str(max_wall), str(L), str(d)]
+    if side_by_side and yade is not None:
+        _side_by_side(cmd, work, out, ours_args)
+        return
+    ours = _subprocess_row(ours_args)
+    print(json.dumps(ours), flush=True)  # the row as measured, whatever the table does
+    _table([ours])
+    if yade is None:
+        print("yade is not installed (Debian: apt-get install yade): Yade comparison skipped")
+        return
     t = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=work)
     total = time.perf_counter() - t
     if not out.exists():
         print(f"yade failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
         return
-    y = json.loads(out.read_text())
-    print(
-        f"Yade CPM: {y['n_spheres']} spheres, {y['n_links']} links, {y['steps']} time steps "
-        f"(dt {y['dt']:.3g} s), status {y['status']}, last/peak {y['last_over_peak']:.3f}, "
-        f"wall {y['wall_s']:.1f} s (process {total:.1f} s)"
-    )
+    y = _yade_row(out, total)
     ratio = y["wall_s"] / ours["wall_s"]
     print(
         f"partfrac {ours['steps']} load steps, {ours['wall_s']:.1f} s ({ours['status']}); "
@@ -291,6 +356,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-wall", type=float, default=None, help="stop a run after S s")
     ap.add_argument("--yade", type=int, default=None, metavar="N", help="count-matched run")
     ap.add_argument("--work", default=None, help="folder for the Yade files (default: temp)")
+    ap.add_argument(
+        "--side-by-side",
+        action="store_true",
+        help="with --yade: run Yade and partfrac at the same time (partfrac repeated)",
+    )
     ap.add_argument(
         "--drivers",
         nargs="+",
@@ -323,7 +393,7 @@ def main(argv: list[str] | None = None) -> None:
     if a.yade is not None:
         work = Path(a.work) if a.work else Path(tempfile.mkdtemp(prefix="partfrac_yade_"))
         work.mkdir(parents=True, exist_ok=True)
-        yade_comparison(a.yade, a.seed, a.max_wall or 1.0e9, work)
+        yade_comparison(a.yade, a.seed, a.max_wall or 1.0e9, work, a.side_by_side)
 
 
 if __name__ == "__main__":

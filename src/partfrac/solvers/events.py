@@ -285,6 +285,20 @@ def _states(law: StrutLaw, kappa: FloatArray, branch: NDArray[np.int8]) -> NDArr
     ).astype(np.int8)
 
 
+def _event_times(
+    r: FloatArray, ztol: float, lo: FloatArray, hi: FloatArray, d_ref: FloatArray
+) -> FloatArray:
+    """Each strut's parameter to its next event: to ``hi`` where its rate ``r`` exceeds
+    ``ztol``, to ``lo`` where it is below ``−ztol``, never (``inf``) at rest, from the
+    elongation ``d_ref`` (mm; the kink's where it sits at one); never negative. The bound each
+    strut moves towards is chosen first and divided once (the same quotients as dividing both
+    bounds and choosing, with one division and one selection fewer per strut)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = (np.where(r > 0.0, hi, lo) - d_ref) / r
+    tau[~(np.abs(r) > ztol)] = np.inf  # at rest (and NaN rates, as the comparisons give)
+    return np.maximum(tau, 0.0)
+
+
 def _soft(sides: _Sides, kinks: IntArray) -> tuple[FloatArray, FloatArray]:
     """Soft sides (±1.0) and the law's own soft tangents of the kinks (not ``k_base − c``,
     which rounds differently: faces the LCP accepted compare equal to these)."""
@@ -363,7 +377,9 @@ class EventDriver:
             self.Bf = (B @ self.T).tocsr()
             self.bc = np.asarray(B @ problem.g).ravel()
         self.BfT = self.Bf.T.tocsr()
-        self.absBfT = abs(self.BfT)
+        #: per strut, its largest |entry| of Bf (a direction cosine at a free DOF; 0 for a
+        #: strut with no free DOF): the bound of the refinement's skip test
+        self._row_absmax = np.asarray(abs(self.Bf).max(axis=1).todense()).ravel()
         # the drive acts through the grip struts only (bc ≠ 0): BfT's columns of those, and
         # the rows of Bᵀ at the prescribed DOFs for the load (the same sums, term by term,
         # as the whole products: the same bits, at a fraction of the cost per event)
@@ -480,17 +496,23 @@ class EventDriver:
         (``exact``: every base stiffness positive, as before the first strut breaks), the
         residual ``res = μ f − Bᵀ k_t (B v + μ b_c)`` of the increment (``Bv = B v``) is
         round-off; it is
-        then skipped if it is also below :data:`REFINE_SKIP` of the forces it sums,
-        ``|Bᵀ| |k_t (B v + μ b_c)| + |μ f|`` at the worst DOF (measured: ≤ 3·10⁻¹⁵ in the 3D
-        1A run, ≤ 2.4·10⁻¹³ in the 2D 3A run; the bound only guards against an ill-conditioned
-        low-rank solve). Each step's Newton correction checks equilibrium to ``tol`` as before.
-        The fast path passes ``exact=True`` after struts open too: its face tangent has open
-        struts at zero stiffness, not at a residual one (it refines where a ghost holds it).
+        then skipped if it is also below :data:`REFINE_SKIP` of the largest force it sums:
+        ``max_e |B_e|_∞ |k_t,e (B v + μ b_c)_e|`` over the struts and ``|μ f|`` over the DOFs
+        (measured, against the sums ``|Bᵀ| |k_t (B v + μ b_c)| + |μ f|`` at the worst DOF:
+        ≤ 3·10⁻¹⁵ in the 3D 1A run, ≤ 2.4·10⁻¹³ in the 2D 3A run; the bound only guards
+        against an ill-conditioned low-rank solve). That largest term is a lower bound of
+        the worst DOF's sum (that DOF's sum holds it), so the test is never looser than one
+        against the sums, and it costs a pass over the struts instead of a product with
+        ``|Bᵀ|`` (session 11). Each step's Newton correction checks equilibrium to ``tol``
+        as before. The fast path passes ``exact=True`` after struts open too: its face
+        tangent has open struts at zero stiffness, not at a residual one (it refines where a
+        ghost holds it).
         """
         if not exact:
             return False
-        terms = self.absBfT @ np.abs(k_t * (Bv + mu * bc)) + abs(mu) * np.abs(f_drive)
-        return bool(np.abs(res).max() <= REFINE_SKIP * float(terms.max(initial=0.0)))
+        force = float(np.max(self._row_absmax * np.abs(k_t * (Bv + mu * bc)), initial=0.0))
+        drive = abs(mu) * float(np.abs(f_drive).max(initial=0.0))
+        return bool(np.abs(res).max() <= REFINE_SKIP * max(force, drive))
 
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
@@ -533,16 +555,18 @@ class EventDriver:
         ``r``: kinks ``act`` (per kink) on their soft side, the other kinks on their stiff
         side, every other strut on the side its rate points to."""
         flag, br_p, br_m, k_p, k_m, soft_side = sides
-        side = np.where(r >= 0, 1, -1).astype(np.int8)
-        active = np.zeros(r.size, dtype=bool)
-        active[kinks] = act
-        on_kink = np.zeros(r.size, dtype=bool)
-        on_kink[kinks] = True
-        side = np.where(active, soft_side, np.where(on_kink, -soft_side, side)).astype(np.int8)
-        # the branch on the chosen side: one of the two already evaluated at the kink
-        left = flag & (side < 0)
-        branch = np.where(left, br_m, br_p).astype(np.int8)
-        return side, branch, np.where(left, k_m, k_p)
+        side = np.where(r >= 0, np.int8(1), np.int8(-1))
+        soft = soft_side[kinks]
+        side[kinks] = np.where(act, soft, -soft)
+        # the branch on the chosen side: one of the two already evaluated at the kink (the
+        # left one differs from the right one on flagged struts only, so it is gathered there)
+        at = np.flatnonzero(flag)
+        left = at[side[at] < 0]
+        branch = br_p.astype(np.int8, copy=True)
+        k = k_p.copy()
+        branch[left] = br_m[left]
+        k[left] = k_m[left]
+        return side, branch, k
 
     def _try_face(
         self,
@@ -1710,11 +1734,7 @@ class EventDriver:
             r = inc.rates
             rmax = float(np.abs(r).max()) if r.size else 0.0
             ztol = 1e-10 * rmax
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tau_e = np.where(
-                    r > ztol, (hi - d_ref) / r, np.where(r < -ztol, (lo - d_ref) / r, np.inf)
-                )
-            tau_e = np.maximum(tau_e, 0.0)
+            tau_e = _event_times(r, ztol, lo, hi, d_ref)
             tau = float(tau_e.min()) if m else np.inf
             if self.face is not None:
                 self.face.expect(tau_e)  # the nearest events: the next struts to change
