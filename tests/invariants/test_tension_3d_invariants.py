@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from partfrac.geometry import Box, Gradation, Particles, pack_random
+from partfrac.loading import tension
 from partfrac.loading.tension import direct_tension
 from partfrac.material.law import Matrix, StrutLaw
 from partfrac.network.struts import build_network
@@ -81,7 +82,9 @@ def test_free_network_has_six_rigid_modes_and_the_supports_remove_them(
     assert set(pins.tolist()) <= set(left.tolist())
     c = net.particles.centres
     a = pins[np.argmin(np.linalg.norm(c[pins, 1:] - 8.0, axis=1))]
-    dist = np.linalg.norm(c[left, 1:] - 8.0, axis=1)
+    tied = left[tension._anchored(net)[left]]  # the grip nodes a pin may take (session 11)
+    assert tied.size and set(pins.tolist()) <= set(tied.tolist())
+    dist = np.linalg.norm(c[tied, 1:] - 8.0, axis=1)
     assert np.linalg.norm(c[a, 1:] - 8.0) == dist.min()
     assert {3 * a + 1, 3 * a + 2} <= set(pinned.tolist())
 

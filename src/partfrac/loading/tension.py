@@ -21,6 +21,38 @@ def _grip_sets(net: Network, width: float) -> tuple[BoolArray, BoolArray]:
     return x <= width, x >= L - width
 
 
+#: A pin's node must be tied to the body in its transverse directions (:func:`_anchored`):
+#: the smallest eigenvalue of ``Σ t tᵀ`` over its struts to well-connected neighbours (``t``
+#: the transverse components of the struts' unit directions) at least this.
+PIN_SPAN_MIN = 0.05
+
+
+def _anchored(net: Network) -> BoolArray:
+    """The nodes whose transverse displacements their struts tie to the body: at least
+    ``dim − 1`` struts (a grip node's longitudinal DOF is held, ``dim − 1`` are left) to
+    neighbours with at least ``dim`` struts each, whose transverse direction components span
+    the transverse plane (3D) or line (2D): ``λ_min(Σ t tᵀ) ≥`` :data:`PIN_SPAN_MIN`.
+
+    A pin on a node that is not tied so does not hold the rigid mode it is meant to hold:
+    in 3D 2A seed 0 the pin against the rotation about x sat on a corner node with two
+    struts, one of them to a node with two struts, and the node slid transversely while the
+    whole specimen turned (a zero eigenvalue, 10⁻¹⁹ of the largest diagonal entry, in the
+    free stiffness; session 11). A neighbour with fewer struts than DOFs can follow the pin
+    node; one with ``dim`` or more is taken as part of the body."""
+    d = net.dim
+    deg = net.degree
+    t = net.direction[:, 1:]
+    outer = t[:, :, None] * t[:, None, :]
+    gram = np.zeros((net.n_nodes, d - 1, d - 1))
+    count = np.zeros(net.n_nodes, dtype=np.int64)
+    for end, other in ((net.pairs[:, 0], net.pairs[:, 1]), (net.pairs[:, 1], net.pairs[:, 0])):
+        good = deg[other] >= d
+        np.add.at(gram, end[good], outer[good])
+        count += np.bincount(end[good], minlength=net.n_nodes)
+    span = np.linalg.eigvalsh(gram)[:, 0]
+    return (count >= d - 1) & (span >= PIN_SPAN_MIN)
+
+
 def _pins(net: Network, left: BoolArray, right: BoolArray) -> tuple[IntArray, IntArray]:
     """Nodes and axes of the transverse pins that remove the rigid modes the grips leave.
 
@@ -35,6 +67,9 @@ def _pins(net: Network, left: BoolArray, right: BoolArray) -> tuple[IntArray, In
       about x moves B by ``θ (−Δz, Δy)``, so the held component is the one the rotation moves
       most.
 
+    Both are chosen among the grip nodes whose struts tie them to the body
+    (:func:`_anchored`), and among all grip nodes only where none is.
+
     Three (3D) or one (2D) constraints for as many rigid modes: the supports are statically
     determinate, and since the grip reactions are longitudinal their reactions are zero.
 
@@ -45,14 +80,20 @@ def _pins(net: Network, left: BoolArray, right: BoolArray) -> tuple[IntArray, In
     """
     c = net.particles.centres
     box = net.particles.box
-    cand = np.flatnonzero(left)
+    anchored = _anchored(net)
+
+    def tied(nodes: BoolArray) -> IntArray:
+        out = np.flatnonzero(nodes & anchored)
+        return out if out.size else np.flatnonzero(nodes)
+
+    cand = tied(left)
     mid = 0.5 * box.lengths[1:]
     a = int(cand[np.argmin(np.sum((c[cand, 1:] - mid) ** 2, axis=1))])
     if net.dim == 2:
         return np.array([a], dtype=np.int64), np.array([1], dtype=np.int64)
     others = cand[cand != a]
     if others.size == 0:
-        others = np.flatnonzero(right)
+        others = tied(right)
     arm = np.abs(c[others, 1:] - c[a, 1:])
     b = int(others[np.argmax(arm.max(axis=1))])
     dy, dz = np.abs(c[b, 1:] - c[a, 1:])
