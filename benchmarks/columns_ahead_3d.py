@@ -80,6 +80,35 @@ def same_bits(row: dict[str, Any], base: dict[str, Any]) -> bool:
     return all(x.shape == y.shape and np.array_equal(x, y) for x, y in pairs)
 
 
+def run_row(variant: str, res: Any, cpu: float) -> dict[str, Any]:
+    """The row of one run for :func:`print_runs`: steps, status, CPU time (s), the final
+    load (N) and the columns :func:`same_bits` compares."""
+    h = res.history
+    return {
+        "variant": variant,
+        "steps": h.n_steps,
+        "status": res.status,
+        "cpu_s": cpu,
+        "final_N": float(h.column("P")[-1]),
+        "cols": [h.column(c).copy() for c in ("P", "u", "energy_balance_error")],
+    }
+
+
+def print_runs(rows: list[dict[str, Any]], extra: dict[str, Any] | None = None) -> None:
+    """The table of a same-process comparison: variant, steps, status, CPU time, final load,
+    the columns of ``extra`` (header → a function of the row giving its cell) and whether
+    the run has the first row's bits (:func:`same_bits`)."""
+    extra = extra or {}
+    heads = ["variant", "steps", "status", "CPU [s]", "final load [N]", *extra, "same bits"]
+    print("| " + " | ".join(heads) + " |")
+    print("|" + "---|" * len(heads))
+    for r in rows:
+        cells = [r["variant"], r["steps"], r["status"], f"{r['cpu_s']:.1f}", f"{r['final_N']:.10g}"]
+        cells += [f(r) for f in extra.values()]
+        cells.append("yes" if same_bits(r, rows[0]) else "NO")
+        print("| " + " | ".join(str(c) for c in cells) + " |")
+
+
 def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
     old = tangent.FACE_PREFETCH, complementarity.UNBOUNDED_QP
     calls = [0, 0.0]

@@ -37,8 +37,9 @@ from typing import Any
 import numpy as np
 from columns_ahead_3d import (  # a sibling script
     add_specimen_arguments,
+    print_runs,
     print_specimen,
-    same_bits,
+    run_row,
     spec_of,
 )
 
@@ -94,15 +95,7 @@ def _run(spec: Any, plain: bool, stop: float) -> dict[str, Any]:
     finally:
         for (owner, name), f in saved.items():
             setattr(owner, name, f)
-    h = res.history
-    return {
-        "variant": "plain" if plain else "new",
-        "steps": h.n_steps,
-        "status": res.status,
-        "cpu_s": cpu,
-        "final_N": float(h.column("P")[-1]),
-        "cols": [h.column(c).copy() for c in ("P", "u", "energy_balance_error")],
-    }
+    return run_row("plain" if plain else "new", res, cpu)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -113,15 +106,7 @@ def main(argv: list[str] | None = None) -> None:
     spec = spec_of(a)
     print_specimen(a, spec)
     rows = [_run(spec, plain, a.stop) for _ in range(a.repeat) for plain in (True, False)]
-    base = rows[0]
-    print("| variant | steps | status | CPU [s] | final load [N] | same bits |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        same = same_bits(r, base)
-        print(
-            f"| {r['variant']} | {r['steps']} | {r['status']} | {r['cpu_s']:.1f} | "
-            f"{r['final_N']:.10g} | {'yes' if same else 'NO'} |"
-        )
+    print_runs(rows)
     best = {v: min(r["cpu_s"] for r in rows if r["variant"] == v) for v in ("plain", "new")}
     print(f"plain / new CPU (least of each): {best['plain'] / best['new']:.3f}")
 

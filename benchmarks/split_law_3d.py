@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 from columns_ahead_3d import (  # a sibling script
     add_specimen_arguments,
+    print_runs,
     print_specimen,
-    same_bits,
+    run_row,
     spec_of,
 )
 
@@ -75,15 +76,9 @@ def _run(spec: Any, whole: bool, stop: float) -> dict[str, Any]:
         events.EventDriver.__init__ = original  # type: ignore[method-assign]
     h = res.history
     damaged = (h.column("n_softening") + h.column("n_unloading") + h.column("n_open")).max()
-    return {
-        "variant": "whole law" if whole else "split",
-        "steps": h.n_steps,
-        "status": res.status,
-        "cpu_s": cpu,
-        "final_N": float(h.column("P")[-1]),
-        "damaged": float(damaged) / spec.problem.law.n_struts,
-        "cols": [h.column(c).copy() for c in ("P", "u", "energy_balance_error")],
-    }
+    row = run_row("whole law" if whole else "split", res, cpu)
+    row["damaged"] = float(damaged) / spec.problem.law.n_struts
+    return row
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -93,16 +88,8 @@ def main(argv: list[str] | None = None) -> None:
     spec = spec_of(a)
     print_specimen(a, spec)
     rows = [_run(spec, True, a.stop), _run(spec, False, a.stop)]
-    base = rows[0]
-    print("| variant | steps | status | CPU [s] | final load [N] | most damaged | same bits |")
-    print("|---|---|---|---|---|---|---|")
-    for r in rows:
-        same = same_bits(r, base)
-        print(
-            f"| {r['variant']} | {r['steps']} | {r['status']} | {r['cpu_s']:.1f} | "
-            f"{r['final_N']:.10g} | {100 * r['damaged']:.1f} % | {'yes' if same else 'NO'} |"
-        )
-    print(f"whole law / split CPU: {base['cpu_s'] / rows[1]['cpu_s']:.2f}")
+    print_runs(rows, {"most damaged": lambda r: f"{100 * r['damaged']:.1f} %"})
+    print(f"whole law / split CPU: {rows[0]['cpu_s'] / rows[1]['cpu_s']:.2f}")
 
 
 if __name__ == "__main__":
