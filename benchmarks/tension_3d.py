@@ -245,24 +245,22 @@ def _yade_row(out: Path, proc_s: float) -> dict:
 def _side_by_side(cmd: list[str], work: Path, out: Path, ours_args: list[str]) -> None:
     """Yade in the background; partfrac's run repeated in the foreground until Yade ends."""
     t = time.perf_counter()
-    log = (work / "yade.log").open("w")
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=work)
-    rows: list[dict] = []
-    late: list[dict] = []
-    while True:
-        row = _subprocess_row(ours_args)
-        ended_alone = proc.poll() is not None
-        (late if ended_alone else rows).append(row)
-        print(
-            f"partfrac run {len(rows) + len(late)}: {row['steps']} steps, {row['status']}, "
-            f"wall {row['wall_s']:.1f} s"
-            + (" (Yade had ended: not counted)" if ended_alone else " (beside Yade)"),
-            flush=True,
-        )
-        if ended_alone:
-            break
-    proc.wait()
-    log.close()
+    rows: list[dict] = []  # the runs that ended while Yade still ran
+    with (work / "yade.log").open("w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=work)
+        while True:
+            row = _subprocess_row(ours_args)
+            late = proc.poll() is not None  # Yade ended during this run: not counted
+            print(
+                f"partfrac run {len(rows) + 1}: {row['steps']} steps, {row['status']}, "
+                f"wall {row['wall_s']:.1f} s"
+                + (" (Yade had ended: not counted)" if late else " (beside Yade)"),
+                flush=True,
+            )
+            if late:
+                break
+            rows.append(row)
+        proc.wait()
     total = time.perf_counter() - t
     if not out.exists():
         print(f"yade failed ({proc.returncode}): see {work / 'yade.log'}")
@@ -271,7 +269,7 @@ def _side_by_side(cmd: list[str], work: Path, out: Path, ours_args: list[str]) -
     if not rows:
         print(
             "no partfrac run ended while Yade ran: Yade / partfrac wall time < 1 "
-            f"(Yade {y['wall_s']:.1f} s, partfrac {late[0]['wall_s']:.1f} s)"
+            f"(Yade {y['wall_s']:.1f} s, partfrac {row['wall_s']:.1f} s)"
         )
         return
     walls = sorted(r["wall_s"] for r in rows)
