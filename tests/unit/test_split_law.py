@@ -57,10 +57,56 @@ def test_split_law_equals_the_law_bit_for_bit(unloading: str) -> None:
         want_lo, want_hi = law.bounds(b, kappa)
         assert np.array_equal(lo, want_lo) and np.array_equal(hi, want_hi)
         assert len(np.unique(b)) >= 4
+        # tangents on the branches of either side (a virgin strut's are elastic or softening)
+        for brs in (br, b):
+            assert np.array_equal(split.tangent(brs, kappa), law.tangent(brs, kappa))
         # damage in place: the same array, one more damaged strut
         virgin = np.flatnonzero((kappa == law.d_p) & ~law.snapback)
         kappa[virgin[0]] = 0.5 * (law.d_p[virgin[0]] + law.d_f[virgin[0]])
         assert np.array_equal(split.force(delta, kappa), law.force(delta, kappa))
+        # as many damaged struts as before but another set (one healed, one damaged; the
+        # driver's κ never decreases, the split must not rely on it): the subset is rebuilt
+        idx, _ = split.rest(kappa)
+        healed = idx[~law.snapback[idx]][0]
+        kappa[healed] = law.d_p[healed]
+        kappa[virgin[1]] = 0.5 * (law.d_p[virgin[1]] + law.d_f[virgin[1]])
+        again, _ = split.rest(kappa)
+        assert again.size == idx.size and not np.array_equal(again, idx)
+        assert np.array_equal(split.force(delta, kappa), law.force(delta, kappa))
+        br = split.branch(delta, kappa)
+        assert np.array_equal(split.tangent(br, kappa), law.tangent(br, kappa))
+
+
+@pytest.mark.parametrize("elastic", [False, True])
+def test_subset_holds_the_struts_arrays_and_the_laws_scalars(elastic: bool) -> None:
+    """``StrutLaw.subset`` (built field by field) against ``dataclasses.replace`` with every
+    array gathered: the same fields, and the same forces on the subset."""
+    import dataclasses
+
+    rng = np.random.default_rng(11)
+    law = _law("parallel", rng)
+    if elastic:
+        law = dataclasses.replace(law, elastic=rng.random(law.n_struts) < 0.2)
+    idx = np.sort(rng.choice(law.n_struts, 37, replace=False))
+    sub = law.subset(idx)
+    want = dataclasses.replace(
+        law,
+        **{
+            f.name: getattr(law, f.name)[idx]
+            for f in dataclasses.fields(law)
+            if isinstance(getattr(law, f.name), np.ndarray)
+        },
+    )
+    for f in dataclasses.fields(law):
+        a, b = getattr(sub, f.name), getattr(want, f.name)
+        if isinstance(b, np.ndarray):
+            assert isinstance(a, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
+        else:
+            assert a == b
+    assert sub.n_struts == idx.size
+    delta, kappa = _states_of(law, rng)
+    assert np.array_equal(sub.force(delta[idx], kappa[idx]), law.force(delta, kappa)[idx])
+    assert np.array_equal(sub.fracture_energy, law.fracture_energy[idx])
 
 
 def test_driver_kinks_and_states_on_the_split_equal_the_whole_law() -> None:
@@ -79,3 +125,34 @@ def test_driver_kinks_and_states_on_the_split_equal_the_whole_law() -> None:
     want_flag, want_kv = _nearest_kinks(law, delta, kappa, drv.eta)
     assert np.array_equal(flag, want_flag) and np.array_equal(kv, want_kv)
     assert np.array_equal(drv._classify(kappa, branch), _states(law, kappa, branch))
+
+
+def test_recorded_state_counts_are_the_states_counted() -> None:
+    """``EventDriver._record`` counts the virgin struts as elastic without looking at them:
+    every recorded step's counts equal a plain ``bincount`` of the states it recorded."""
+    from partfrac.solvers.records import StrutState
+
+    spec = partfrac.direct_tension("1A", seed=0)
+    seen: list[tuple[int, ...]] = []
+
+    def on_step(st) -> None:  # noqa: ANN001 - the driver's state
+        h = st.history
+        row = tuple(
+            int(h.column(c)[-1]) for c in ("n_elastic", "n_softening", "n_unloading", "n_open")
+        )
+        counts = np.bincount(st.states, minlength=len(StrutState))
+        want = tuple(
+            int(counts[s])
+            for s in (
+                StrutState.ELASTIC,
+                StrutState.SOFTENING,
+                StrutState.UNLOADING,
+                StrutState.OPEN,
+            )
+        )
+        assert row == want
+        seen.append(row)
+
+    res = partfrac.run(spec, on_step=on_step)
+    assert res.status == "completed" and len(seen) == res.history.n_steps - 1
+    assert any(r[1] > 0 for r in seen) and any(r[3] > 0 for r in seen)

@@ -137,13 +137,16 @@ class StrutLaw:
     elastic: NDArray[np.bool_] | None = None
 
     def subset(self, idx: NDArray[np.int64]) -> StrutLaw:
-        """The law of the struts ``idx`` only (their arrays, in that order)."""
-        per_strut = {
-            f.name: getattr(self, f.name)[idx]
-            for f in dataclasses.fields(self)
-            if isinstance(getattr(self, f.name), np.ndarray)
-        }
-        return dataclasses.replace(self, **per_strut)
+        """The law of the struts ``idx`` only (their arrays, in that order).
+
+        Built field by field as the dataclass's own ``__init__`` would (``dataclasses.replace``
+        looked the fields up and checked them again on every call: a driver takes several
+        subsets per event, session 12)."""
+        new = object.__new__(type(self))
+        for name in _LAW_FIELDS:
+            value = getattr(self, name)
+            object.__setattr__(new, name, value[idx] if isinstance(value, np.ndarray) else value)
+        return new
 
     @property
     def strength_scale(self) -> float:
@@ -385,6 +388,10 @@ class StrutLaw:
         return (delta - self.force(delta, kappa) / self.S_a) / self.L_m
 
 
+#: The fields of :class:`StrutLaw`, in order (for :meth:`StrutLaw.subset`).
+_LAW_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(StrutLaw))
+
+
 class SplitLaw:
     """A :class:`StrutLaw` evaluated on virgin struts by their closed forms and on the rest by
     the law itself, on their subset: the same values, bit for bit, at a fraction of the cost
@@ -410,11 +417,28 @@ class SplitLaw:
         mask = kappa > self.law.d_p
         if self.brittle is not None:
             mask |= self.brittle
+        old = self._idx
+        # the same set as before if it holds every strut it held and no more (a count and a
+        # gather, where listing the set again took a pass of flatnonzero each call)
+        if (
+            old is not None
+            and self._sub is not None
+            and mask.shape == (self.law.n_struts,)
+            and int(np.count_nonzero(mask)) == old.size
+            and bool(mask[old].all())
+        ):
+            return old, self._sub
         idx = np.flatnonzero(mask)
-        if self._idx is None or self._idx.size != idx.size or not np.array_equal(self._idx, idx):
-            self._idx, self._sub = idx, self.law.subset(idx)
-        assert self._sub is not None
+        self._idx, self._sub = idx, self.law.subset(idx)
         return idx, self._sub
+
+    def tangent(self, branch: NDArray[np.int8], kappa: FloatArray) -> FloatArray:
+        """:meth:`StrutLaw.tangent`, N/mm: a virgin strut's ``k_s`` on the softening branch,
+        ``S`` on the elastic one (the only branches it can have)."""
+        idx, sub = self.rest(kappa)
+        out = np.where(branch == Branch.SOFTENING, self.law.k_s, self.law.S)
+        out[idx] = sub.tangent(branch[idx], kappa[idx])
+        return out
 
     def force(self, delta: FloatArray, kappa: FloatArray) -> FloatArray:
         """:meth:`StrutLaw.force`, N."""

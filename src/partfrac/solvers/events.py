@@ -329,6 +329,8 @@ class _FaceTry:
     vf: FloatArray
     Bv: FloatArray
     bad: IntArray
+    #: the strut rates ``Bv + μ b_c``, where already formed (None: formed when needed)
+    r: FloatArray | None = None
 
 
 @dataclass
@@ -414,6 +416,10 @@ class EventDriver:
         #: LCP face factors kept across increments (saved in checkpoints)
         self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
+        self._two_eta = 2.0 * self.eta
+        # the bands of _update_kappa, mm (the same values as computed there each step)
+        self._d_f_band = law.d_f - self._two_eta
+        self._d_p_band = law.d_p + self._two_eta
         self._dissipation_memo: tuple[FloatArray, FloatArray] | None = None
         self.P_scale = law.strength_scale
 
@@ -465,7 +471,7 @@ class EventDriver:
         if idx.size == kappa.size:  # every strut damaged: no gathers
             return _nearest_kinks(sub, delta, kappa, self.eta)
         kv = kappa.copy()
-        flag = np.abs(kappa - delta) <= 2.0 * self.eta
+        flag = np.abs(kappa - delta) <= self._two_eta
         flag[idx], kv[idx] = _nearest_kinks(sub, delta[idx], kappa[idx], self.eta[idx])
         return flag, kv
 
@@ -475,9 +481,9 @@ class EventDriver:
         within it of its strength still virgin."""
         law = self.law
         new = law.update_kappa(delta, kappa)
-        new = np.where((new < law.d_f) & (new >= law.d_f - 2.0 * self.eta), law.d_f, new)
+        new = np.where((new < law.d_f) & (new >= self._d_f_band), law.d_f, new)
         # a strut that just reached its strength (within round-off) has not softened yet
-        return np.where((new > law.d_p) & (new <= law.d_p + 2.0 * self.eta), law.d_p, new)
+        return np.where((new > law.d_p) & (new <= self._d_p_band), law.d_p, new)
 
     def _refined_enough(
         self,
@@ -488,8 +494,10 @@ class EventDriver:
         Bv: FloatArray,
         bc: FloatArray,
         f_drive: FloatArray,
+        r: FloatArray | None = None,
     ) -> bool:
-        """Whether an increment's refinement (two solves with the factor) can be skipped.
+        """Whether an increment's refinement (two solves with the factor) can be skipped
+        (``r``: ``Bv + μ b_c`` where the caller has formed it).
 
         The factored operator equals the true tangent except for the residual stiffness it
         gives open struts (see :mod:`partfrac.solvers.tangent`). Where no strut is open
@@ -510,7 +518,8 @@ class EventDriver:
         """
         if not exact:
             return False
-        force = float(np.max(self._row_absmax * np.abs(k_t * (Bv + mu * bc)), initial=0.0))
+        rates = Bv + mu * bc if r is None else r
+        force = float(np.max(self._row_absmax * np.abs(k_t * rates), initial=0.0))
         drive = abs(mu) * float(np.abs(f_drive).max(initial=0.0))
         return bool(np.abs(res).max() <= REFINE_SKIP * max(force, drive))
 
@@ -555,7 +564,7 @@ class EventDriver:
         ``r``: kinks ``act`` (per kink) on their soft side, the other kinks on their stiff
         side, every other strut on the side its rate points to."""
         flag, br_p, br_m, k_p, k_m, soft_side = sides
-        side = np.where(r >= 0, np.int8(1), np.int8(-1))
+        side = (r >= 0).view(np.int8) * np.int8(2) - np.int8(1)  # +1 where r ≥ 0, else −1
         soft = soft_side[kinks]
         side[kinks] = np.where(act, soft, -soft)
         # the branch on the chosen side: one of the two already evaluated at the kink (the
@@ -593,14 +602,15 @@ class EventDriver:
         rhs = f_drive - self._drive_force(k_t, bc)
         vf = face.solve_drive(rhs)
         Bv = self.Bf @ vf
-        opening = float(np.sum((c[kinks] * sig * (Bv + bc)[kinks])[on]))
+        opening = float(np.sum((c[kinks] * sig * (Bv[kinks] + bc[kinks]))[on]))
         mu = 1.0 if n_neg == 0 or opening >= 0.0 else -1.0
-        vf, Bv = mu * vf, mu * Bv
+        if mu != 1.0:  # (a product with 1.0 is the same bits)
+            vf, Bv = mu * vf, mu * Bv
         r = Bv + mu * bc
         rk = sig * r[kinks]
         tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
         bad = np.flatnonzero(np.where(on, rk < -tol, rk > tol))
-        return _FaceTry(n_neg, mu, opening, k_t, rhs, vf, Bv, bad)
+        return _FaceTry(n_neg, mu, opening, k_t, rhs, vf, Bv, bad, r)
 
     def _face_increment(
         self,
@@ -906,11 +916,12 @@ class EventDriver:
         assert face is not None
         k_t, rhs, vf, Bv, mu = ft.k_t, ft.rhs, ft.vf, ft.Bv, ft.mu
         guess = on
-        r = Bv + mu * bc
-        res = mu * rhs - self.BfT @ (k_t * Bv)
+        r = Bv + mu * bc if ft.r is None else ft.r
+        # (μ = 1: the product with 1.0 is the same bits)
+        res = (rhs if mu == 1.0 else mu * rhs) - self.BfT @ (k_t * Bv)
         # the face tangent is the true one (no residual stiffness for open struts, unlike
         # the base operator ``exact`` speaks of) unless a ghost stiffness holds it
-        if face.ghosted or not self._refined_enough(True, res, mu, k_t, Bv, bc, f_drive):
+        if face.ghosted or not self._refined_enough(True, res, mu, k_t, Bv, bc, f_drive, r):
             vf = vf + face.solve(res)
             r = self.Bf @ vf + mu * bc
         if mu > 0 and stable:
@@ -956,7 +967,7 @@ class EventDriver:
         # each strut's branch and tangent to the right and the left of where it is: the
         # same off the kinks (flag), so evaluated once for all and again on the kinks only
         br_p = self.split.branch(delta, kappa)
-        k_p = law.tangent(br_p, kappa)
+        k_p = self.split.tangent(br_p, kappa)
         br_m, k_m = br_p.copy(), k_p.copy()
         at = np.flatnonzero(flag)
         if at.size:
@@ -964,12 +975,19 @@ class EventDriver:
             for br, k, d in ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta)):
                 br[at] = sub.branch(d, k_at)
                 k[at] = sub.tangent(br[at], k_at)
-        base_plus = k_p >= k_m
-        k_base = np.where(base_plus, k_p, k_m)
+        # the two sides differ on the flagged struts only: elsewhere the base is k_p, the soft
+        # side −1 and the jump c zero (the values the selections over every strut gave)
+        k_base = k_p.copy()
+        soft_side = np.full(k_p.shape, -1, dtype=np.int8)
+        c = np.zeros(k_p.shape)
+        if at.size:
+            kp_at, km_at = k_p[at], k_m[at]
+            base_plus = kp_at >= km_at
+            k_base[at] = np.where(base_plus, kp_at, km_at)
+            soft_side[at] = np.where(base_plus, -1, 1)
+            c[at] = np.abs(kp_at - km_at)
         exact = bool(np.all(k_base > 0.0))  # no open strut: the factored operator is exact
-        soft_side = np.where(base_plus, -1, 1).astype(np.int8)
-        c = np.abs(k_p - k_m)
-        kinks = np.flatnonzero(flag & (c > 0))
+        kinks = at[c[at] > 0]
         sides = (flag, br_p, br_m, k_p, k_m, soft_side)
         if self.face is not None and gauge is None and rate_sign is not None:
             if self.face.cool():  # unavailable after a failed refactor: no miss of a guess
@@ -1410,7 +1428,10 @@ class EventDriver:
         D = float(self._dissipation(st.kappa).sum() + st.extra.sum())
         W = st.W
         err = (W - E - D - st.W_jump) / max(abs(W), 1e-300) if W > 0 else 0.0
-        counts = np.bincount(st.states, minlength=len(StrutState))
+        # a virgin strut is elastic (see _classify): the others counted, the virgin added
+        idx, _ = self.split.rest(st.kappa)
+        counts = np.bincount(st.states[idx], minlength=len(StrutState))
+        counts[StrutState.ELASTIC] += st.states.size - idx.size
         return st.history.append(
             u=st.lam,
             P=load,
@@ -1764,7 +1785,8 @@ class EventDriver:
             u_new = st.u + tau * inc.v
             lam_new = st.lam + (tau * inc.lam_rate if drive_control else 0.0)
             F_new = F_ext if drive_control else np.where(releasing, F_ext - tau * F_start, 0.0)
-            F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
+            if not drive_control or F_new.any():  # (all +0.0 otherwise: nothing to clear)
+                F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
             delta_new = self.B @ u_new
             kappa_new = self._update_kappa(delta_new, kappa)
             P_new = self.split.force(delta_new, kappa_new)
@@ -1805,7 +1827,9 @@ class EventDriver:
             st.last_soft = np.zeros(m, dtype=bool)
             st.last_soft[inc.kinks[inc.active]] = True
             moving = np.abs(r) > ztol
-            st.rate_sign = np.where(moving, np.sign(r), st.rate_sign).astype(np.int8)
+            # the sign of each moving strut's rate (int8 from the comparisons: np.sign's values)
+            sign = (r > 0).view(np.int8) - (r < 0).view(np.int8)
+            st.rate_sign = np.where(moving, sign, st.rate_sign).astype(np.int8, copy=False)
             # states (SPEC §6)
             kappa = st.kappa
             new_states = self._classify(kappa, inc.branch)
