@@ -349,6 +349,28 @@ def whitening(K: sp.spmatrix) -> Whitening | None:
     return Whitening(f, Kc) if bool(np.all(f.D() > 0)) else None
 
 
+#: :func:`solves_accurately`: the largest residual accepted, relative to the right-hand side
+#: (∞-norms). A backward-stable solve leaves about 10⁻¹⁶ cond(K) of a random right-hand side,
+#: so this accepts conditions up to about 10⁹–10¹⁰; the supernodal Cholesky breaks down only
+#: near 10¹⁶, where the LDLᵀ fallback is asked. A factor of 3D 2A's singular stiffness (the
+#: loose pin before session 11: pivots 10⁻¹¹ of the largest, positive by round-off) left
+#: 24 % of a random right-hand side.
+SOLVE_RESIDUAL_MAX = 1e-6
+
+
+def solves_accurately(F: Factor, K: sp.spmatrix, tol: float = SOLVE_RESIDUAL_MAX) -> bool:
+    """Whether the factor ``F`` of ``K`` solves ``K x = b`` for a fixed random ``b`` (seed 0)
+    to a residual of at most ``tol ‖b‖_∞`` (∞-norm): one solve and one product, the check of
+    a factor accepted on round-off (a pivot that is positive by the last bits only)."""
+    n = int(K.shape[0])
+    b = np.random.default_rng(0).standard_normal(n)
+    with np.errstate(all="ignore"):
+        x = F.solve(b)
+        r = np.asarray(K @ x).ravel() - b
+    res = float(np.abs(r).max(initial=0.0))
+    return bool(np.isfinite(res) and res <= tol * float(np.abs(b).max(initial=0.0)))
+
+
 def factorize_indefinite(K: sp.spmatrix) -> Factor:
     """A factorization of the symmetric (possibly indefinite) ``K`` with its number of negative
     pivots: CHOLMOD's simplicial LDLᵀ (fill-reducing order, no pivoting) where installed, else

@@ -794,11 +794,13 @@ class FaceTangent:
     A reference is factored by Cholesky; where the supernodal factorization breaks down on
     a positive definite but very ill-conditioned tangent, by the simplicial LDLᵀ
     (:func:`~partfrac.solvers.linear.factorize_indefinite`, accepted if it has no negative
-    pivot); only where both fail and some strut carries nothing is it factored again with the
-    ghost stiffness (:func:`ghost_stiffness`, a particle whose
-    struts all carry nothing), and then :attr:`ghosted` tells the driver to refine against
-    the true tangent. A capacitance ``C`` with condition beyond :data:`FACE_MAX_COND` (the
-    face at or next to a singular tangent) makes the face unavailable too.
+    pivot and solves its matrix, :func:`~partfrac.solvers.linear.solves_accurately`;
+    :attr:`n_refused` counts the refusals); only where both fail and some strut carries
+    nothing is it factored again with the ghost stiffness (:func:`ghost_stiffness`, a
+    particle whose struts all carry nothing), and then :attr:`ghosted` tells the driver to
+    refine against the true tangent. A capacitance ``C`` with condition beyond
+    :data:`FACE_MAX_COND` (the face at or next to a singular tangent) makes the face
+    unavailable too.
 
     Parameters
     ----------
@@ -841,6 +843,9 @@ class FaceTangent:
         self._score: FloatArray | None = None  # per strut, how soon it joins W (expect)
         self.n_prefetched = 0  # columns solved ahead
         self.n_prefetch_hits = 0  # of those, taken by a strut joining W
+        #: fallback LDLᵀ factors refused (a negative pivot, or solves off by more than
+        #: :data:`~partfrac.solvers.linear.SOLVE_RESIDUAL_MAX`)
+        self.n_refused = 0
         self._reset()
 
     def _reset(self) -> None:
@@ -859,7 +864,11 @@ class FaceTangent:
         self._memo: tuple[FloatArray, FloatArray] | None = None  # (rhs, K_ref⁻¹ rhs)
 
     def _refactor(self, k: FloatArray) -> bool:
-        from partfrac.solvers.linear import SingularStiffnessError, factorize_indefinite
+        from partfrac.solvers.linear import (
+            SingularStiffnessError,
+            factorize_indefinite,
+            solves_accurately,
+        )
 
         F: Factor | None = None
         self.ghosted = False
@@ -878,7 +887,10 @@ class FaceTangent:
                     F = factorize_indefinite(K)
                 except SingularStiffnessError:
                     continue
-                if F.n_negative > 0:
+                # accepted if positive definite by its pivots and its solves hold: a factor of
+                # a singular matrix can have positive pivots by round-off (session 12)
+                if F.n_negative > 0 or not solves_accurately(F, K):
+                    self.n_refused += 1
                     F = None
                     continue
             self.ghosted = ghost is not None
