@@ -336,3 +336,24 @@ def test_columns_held_ahead_survive_dump_and_restore_bit_for_bit(system) -> None
     assert np.array_equal(np.sort(ia[0]), np.sort(ib[0]))
     with pytest.raises(ValueError, match="ids: expected at most 10 columns held ahead, got 11"):
         b.restore_ahead(np.arange(11), np.zeros((Bf.shape[1], 11)), score)
+
+
+def test_a_shared_assembler_gives_the_same_solves_and_a_foreign_one_is_refused(system) -> None:  # noqa: ANN001
+    """The driver hands its tangent's ``Assembler`` to the face tangent (built once): the
+    same solves bit for bit as with the face tangent's own; one of another ``Bf`` is an
+    error naming the argument."""
+    from partfrac.solvers.assembly import Assembler
+
+    Bf, S, k_s = system
+    rng = np.random.default_rng(8)
+    k = np.where(rng.random(S.size) < 0.05, k_s, S)
+    own = FaceTangent(Bf, S, Counters(), max_rank=10)
+    shared = FaceTangent(Bf, S, Counters(), max_rank=10, assembler=Assembler(Bf))
+    assert own.prepare(S) == 0 and shared.prepare(S) == 0
+    assert own.prepare(k) == shared.prepare(k)
+    x = rng.standard_normal(Bf.shape[1])
+    assert np.array_equal(own.solve(x), shared.solve(x))
+    with pytest.raises(ValueError, match="assembler"):
+        FaceTangent(Bf, S, Counters(), assembler=Assembler(Bf[:-1]))
+    drv = EventDriver(partfrac.direct_tension("1A", dim=3, seed=0).problem)
+    assert drv.face is not None and drv.face.assembler is drv.tangent.assembler

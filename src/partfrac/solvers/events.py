@@ -403,7 +403,13 @@ class EventDriver:
         )
         #: the fast path's tangent (see _face_increment), or None
         self.face = (
-            FaceTangent(self.Bf, law.S, self.tangent.counters, method=self.options.factorization)
+            FaceTangent(
+                self.Bf,
+                law.S,
+                self.tangent.counters,
+                method=self.options.factorization,
+                assembler=getattr(self.tangent, "assembler", None),
+            )
             if on
             else None
         )

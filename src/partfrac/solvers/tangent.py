@@ -814,6 +814,9 @@ class FaceTangent:
         Refactor once more than this many struts differ from the reference.
     method
         Sparse factorization, see :func:`partfrac.solvers.linear.factorize`.
+    assembler
+        The :class:`~partfrac.solvers.assembly.Assembler` of ``Bf`` to share (one is built
+        where None).
     """
 
     def __init__(
@@ -823,12 +826,23 @@ class FaceTangent:
         counters: Counters,
         max_rank: int = FACE_MAX_RANK,
         method: str = "auto",
+        assembler: Assembler | None = None,
     ) -> None:
         self.Bf = Bf
         self.BfT = Bf.T.tocsr()
         self.m = Bf.shape[0]
         self.ghost = ghost_stiffness(self.BfT, S)
-        self.assembler = Assembler(Bf)
+        if assembler is not None and (assembler.n, assembler.map.shape[1]) != (
+            Bf.shape[1],
+            Bf.shape[0],
+        ):
+            raise ValueError(
+                f"assembler: expected one for {Bf.shape[0]} struts and {Bf.shape[1]} DOFs, "
+                f"got {assembler.map.shape[1]} struts and {assembler.n} DOFs"
+            )
+        # the same pattern as the driver's tangent: shared where given (its construction is
+        # a sort of every strut entry, ≈ 30 s on 3D 3A)
+        self.assembler = Assembler(Bf) if assembler is None else assembler
         self.rows = StrutRows(Bf)
         self.factorizer = Factorizer(method)
         self.counters = counters
