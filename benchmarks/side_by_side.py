@@ -1,0 +1,185 @@
+"""Two versions of partfrac on the same 3D tension run, started together, one core each.
+
+The machine's speed drifts by up to 2× within an hour and between days (BENCHMARKS.md,
+sessions 10–12), so two runs one after the other can see two different machines. This
+benchmark checks out ``--base`` (a git revision of this repository) in a temporary worktree
+and runs it and the working tree's code at the same time, each in its own process with
+``OPENBLAS_NUM_THREADS=1``, on the same specimen: 3D 1A seed 0 to 10 % of the peak by default,
+or the count-matched spheres of ``tension_3d.py --yade`` (``--csv FILE --box L d d --stop
+0.2``). It prints one row per version (steps, status, CPU and wall time, the final load, the
+file the code was imported from) and whether the two runs' recorded columns and final state
+are the same bits, then the base's CPU time over the new one's.
+
+``--max-wall S`` stops both runs after S s of wall time each. Both rows then show how far each
+got in the same time, and the bits are compared on the steps both recorded.
+
+Run::
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base HEAD~1
+    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base 8b7f75a \\
+        --csv spheres_7996.csv --box 135.01176085317442 50.62941031994041 50.62941031994041 \\
+        --stop 0.2
+    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base 8b7f75a --size 2A \\
+        --max-wall 480
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve()
+REPO = HERE.parent.parent
+
+
+def run_one(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the case in this process (the code on ``sys.path``) and save its record."""
+    import numpy as np
+
+    import partfrac
+    from partfrac.geometry import Box
+    from partfrac.io.particles_csv import read_particles_csv
+    from partfrac.solvers.records import STEP_COLUMNS
+    from partfrac.specimens.tension import direct_tension
+
+    if args.csv:
+        box = Box(np.array(args.box)) if args.box else None
+        particles = read_particles_csv(args.csv, box) if box else read_particles_csv(args.csv)
+        spec = direct_tension(particles=particles, dim=3)
+    else:
+        spec = direct_tension(args.size, dim=3, seed=args.seed)
+    seen: dict[str, Any] = {}
+
+    class _Stop(Exception):
+        pass
+
+    t0, c0 = time.perf_counter(), time.process_time()
+
+    def on_step(st: Any) -> None:
+        seen["u"], seen["kappa"], seen["h"] = st.u.copy(), st.kappa.copy(), st.history
+        if args.max_wall is not None and time.perf_counter() - t0 > args.max_wall:
+            raise _Stop
+
+    try:
+        status = partfrac.run(spec, stop_fraction=args.stop, on_step=on_step).status
+    except _Stop:
+        status = "wall_limit"
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    h = seen["h"]
+    cols = {c: np.asarray(h.column(c)).copy() for c in STEP_COLUMNS}
+    np.savez(args.out, final_u=seen["u"], final_kappa=seen["kappa"], **cols)
+    return {
+        "file": partfrac.__file__,
+        "steps": h.n_steps,
+        "status": status,
+        "cpu_s": cpu,
+        "wall_s": wall,
+        "final_N": float(cols["P"][-1]),
+    }
+
+
+def _same_bits(a: Path, b: Path) -> bool:
+    """The recorded columns on the steps both have, and the final state if both ran the
+    same number of steps."""
+    import numpy as np
+
+    x, y = np.load(a), np.load(b)
+    n = min(x["P"].size, y["P"].size)
+    for k in x.files:
+        if k.startswith("final_"):
+            if x["P"].size == y["P"].size and not np.array_equal(x[k], y[k]):
+                return False
+        elif not np.array_equal(x[k][:n], y[k][:n]):
+            return False
+    return True
+
+
+def _git(*args: str) -> str:
+    """The output of ``git -C REPO args`` (stripped)."""
+    out = subprocess.run(
+        ["git", "-C", str(REPO), *args], capture_output=True, text=True, check=True
+    )
+    return out.stdout.strip()
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--base", default="HEAD", help="git revision to compare with (default HEAD)")
+    ap.add_argument("--size", default="1A", help="3D paper specimen (1A 2A 3A)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--csv", default=None, help="spheres x,y,z,r instead of a paper specimen")
+    ap.add_argument("--box", type=float, nargs=3, default=None, help="the CSV's box, mm")
+    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+    ap.add_argument("--max-wall", type=float, default=None, help="stop each run after S s")
+    ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.one:
+        print(json.dumps(run_one(a)), flush=True)
+        return
+    rev = _git("rev-parse", "--short", a.base)
+    head = _git("rev-parse", "--short", "HEAD")
+    dirty = _git("status", "--porcelain", "src")
+    with tempfile.TemporaryDirectory(prefix="partfrac_sbs_") as tmp:
+        work = Path(tmp)
+        tree = work / "base"
+        _git("worktree", "add", "--detach", "-q", str(tree), rev)
+        try:
+            extra = [f"--size={a.size}", f"--seed={a.seed}", f"--stop={a.stop}"]
+            if a.csv:
+                extra += ["--csv", str(Path(a.csv).resolve())]
+            if a.box:
+                extra += ["--box", *map(str, a.box)]
+            if a.max_wall is not None:
+                extra += ["--max-wall", str(a.max_wall)]
+            procs = {}
+            for name, src in (("base", tree / "src"), ("new", REPO / "src")):
+                env = dict(os.environ, PYTHONPATH=str(src), OPENBLAS_NUM_THREADS="1")
+                cmd = [sys.executable, str(HERE), "--one", "--out", str(work / f"{name}.npz")]
+                procs[name] = subprocess.Popen(
+                    cmd + extra, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+                )
+            rows = {}
+            for name, p in procs.items():
+                out, err = p.communicate()
+                lines = [s for s in out.splitlines() if s.startswith("{")]
+                if p.returncode != 0 or not lines:
+                    raise RuntimeError(f"{name} run failed:\n{out}\n{err}")
+                rows[name] = json.loads(lines[-1])
+            same = _same_bits(work / "base.npz", work / "new.npz")
+        finally:
+            subprocess.run(
+                ["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], check=False
+            )
+            subprocess.run(["git", "-C", str(REPO), "worktree", "prune"], check=False)
+    case = Path(a.csv).name if a.csv else f"3D {a.size} seed {a.seed}"
+    print(
+        f"# {case}, stop {a.stop:g} of the peak, max wall {a.max_wall}; machine load "
+        f"{os.getloadavg()[0]:.1f} at the end"
+    )
+    print("| code | steps | status | CPU [s] | wall [s] | final load [N] | imported from |")
+    print("|---|---|---|---|---|---|---|")
+    labels = {"base": f"base {rev}", "new": f"new {head}" + (" + working tree" if dirty else "")}
+    for name, r in rows.items():
+        print(
+            f"| {labels[name]} | {r['steps']} | {r['status']} | {r['cpu_s']:.1f} | "
+            f"{r['wall_s']:.1f} | {r['final_N']:.10g} | {r['file']} |"
+        )
+    print(f"same bits (on the steps both recorded): {'yes' if same else 'NO'}")
+    print(f"base / new CPU: {rows['base']['cpu_s'] / rows['new']['cpu_s']:.3f}")
+    if a.max_wall is not None:
+        print(
+            f"new / base steps in the same wall time: "
+            f"{rows['new']['steps'] / rows['base']['steps']:.3f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
