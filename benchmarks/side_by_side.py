@@ -35,6 +35,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from columns_ahead_3d import add_specimen_arguments, spec_of  # a sibling script
+
 HERE = Path(__file__).resolve()
 REPO = HERE.parent.parent
 
@@ -44,17 +46,9 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
     import partfrac
-    from partfrac.geometry import Box
-    from partfrac.io.particles_csv import read_particles_csv
     from partfrac.solvers.records import STEP_COLUMNS
-    from partfrac.specimens.tension import direct_tension
 
-    if args.csv:
-        box = Box(np.array(args.box)) if args.box else None
-        particles = read_particles_csv(args.csv, box) if box else read_particles_csv(args.csv)
-        spec = direct_tension(particles=particles, dim=3)
-    else:
-        spec = direct_tension(args.size, dim=3, seed=args.seed)
+    spec = spec_of(args)
     seen: dict[str, Any] = {}
 
     class _Stop(Exception):
@@ -101,10 +95,10 @@ def _same_bits(a: Path, b: Path) -> bool:
     return True
 
 
-def _git(*args: str) -> str:
+def _git(*args: str, check: bool = True) -> str:
     """The output of ``git -C REPO args`` (stripped)."""
     out = subprocess.run(
-        ["git", "-C", str(REPO), *args], capture_output=True, text=True, check=True
+        ["git", "-C", str(REPO), *args], capture_output=True, text=True, check=check
     )
     return out.stdout.strip()
 
@@ -112,11 +106,7 @@ def _git(*args: str) -> str:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--base", default="HEAD", help="git revision to compare with (default HEAD)")
-    ap.add_argument("--size", default="1A", help="3D paper specimen (1A 2A 3A)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--csv", default=None, help="spheres x,y,z,r instead of a paper specimen")
-    ap.add_argument("--box", type=float, nargs=3, default=None, help="the CSV's box, mm")
-    ap.add_argument("--stop", type=float, default=0.1, help="stop at this fraction of the peak")
+    add_specimen_arguments(ap)
     ap.add_argument("--max-wall", type=float, default=None, help="stop each run after S s")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -155,10 +145,8 @@ def main(argv: list[str] | None = None) -> None:
                 rows[name] = json.loads(lines[-1])
             same = _same_bits(work / "base.npz", work / "new.npz")
         finally:
-            subprocess.run(
-                ["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], check=False
-            )
-            subprocess.run(["git", "-C", str(REPO), "worktree", "prune"], check=False)
+            _git("worktree", "remove", "--force", str(tree), check=False)
+            _git("worktree", "prune", check=False)
     case = Path(a.csv).name if a.csv else f"3D {a.size} seed {a.seed}"
     print(
         f"# {case}, stop {a.stop:g} of the peak, max wall {a.max_wall}; machine load "

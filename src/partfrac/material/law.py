@@ -420,13 +420,8 @@ class SplitLaw:
         old = self._idx
         # the same set as before if it holds every strut it held and no more (a count and a
         # gather, where listing the set again took a pass of flatnonzero each call)
-        if (
-            old is not None
-            and self._sub is not None
-            and mask.shape == (self.law.n_struts,)
-            and int(np.count_nonzero(mask)) == old.size
-            and bool(mask[old].all())
-        ):
+        if old is not None and int(np.count_nonzero(mask)) == old.size and mask[old].all():
+            assert self._sub is not None  # set together with _idx
             return old, self._sub
         idx = np.flatnonzero(mask)
         self._idx, self._sub = idx, self.law.subset(idx)
