@@ -4,8 +4,9 @@ About half of an event's time before the peak goes to selections over every stru
 (BENCHMARKS.md, session 12). Fusing them into compiled loops (e.g. numba) is the next step
 named there; this probe measures what it buys on one of them before any code is written:
 the event parameters of every strut and their minimum (``_event_times`` and ``min``, the
-driver's numpy form and its oracle) against one numba loop, on arrays of the size of the
-count-matched 8 000-sphere run (36 631 struts), with the bits compared. numba is not a
+driver's numpy form and its oracle) against two numba loops (one with branches, one with
+conditional selects and the minimum after), on arrays of the size of the count-matched
+8 000-sphere run (36 631 struts), with the bits compared. numba is not a
 dependency of partfrac; where it is not installed the probe says so and stops.
 
 Run::
