@@ -20,7 +20,6 @@ import argparse
 import time
 
 import numpy as np
-import scipy.sparse as sp
 from columns_ahead_3d import add_specimen_arguments, spec_of
 
 ORDERINGS = ("default", "amd", "metis", "nesdis")
@@ -38,7 +37,6 @@ def _best(f, reps: int) -> float:  # noqa: ANN001 - a callable
 def main(argv: list[str] | None = None) -> None:
     from sksparse.cholmod import analyze
 
-    from partfrac.solvers.assembly import Assembler
     from partfrac.solvers.events import EventDriver
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -47,7 +45,8 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     spec = spec_of(a)
     drv = EventDriver(spec.problem)
-    K = sp.csc_matrix(Assembler(drv.Bf).assemble(np.asarray(drv.law.S, dtype=np.float64)))
+    # the reference the driver's tangent factors, assembled by its own Assembler
+    K = drv.tangent.assembler.assemble(drv.law.S)
     b = np.random.default_rng(0).standard_normal(K.shape[0])
     B17 = np.asarray(drv.Bf[:17].T.toarray())
     print(f"{K.shape[0]} free DOF, nnz(K) {K.nnz}")
