@@ -148,3 +148,30 @@ def prism_800() -> Particles:
     n1 = Gradation.from_fractions(diameters, fractions, box1).n_particles
     box = Box(box1.lengths * (800 / n1) ** (1.0 / 3.0))
     return pack_random(box, Gradation.from_fractions(diameters, fractions, box), 2)
+
+
+def random_law(unloading: str, rng: np.random.Generator, m: int = 400) -> StrutLaw:
+    """``m`` struts of random segments (mm) and sections (mm²) under the paper's matrix with
+    the ``unloading`` rule, one in ten with a layer so long that it is brittle."""
+    L_i, L_j = rng.uniform(0.5, 6.0, m), rng.uniform(0.5, 6.0, m)
+    L_m = rng.uniform(0.05, 2.0, m)
+    L_m[rng.random(m) < 0.1] = 400.0  # long layers: Δ_f ≤ Δ_p, brittle struts
+    A = rng.uniform(1.0, 100.0, m)
+    return StrutLaw.from_segments(L_i, L_j, L_m, A, Matrix(unloading=unloading))
+
+
+def random_states(law: StrutLaw, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Elongations and histories (mm) of the struts of ``law`` on every branch: virgin,
+    damaged, fully open and released brittle struts, each at or near one of its kinks
+    (``κ``, ``Δ_pl``, 0, ``Δ_p``) or far from them."""
+    m = law.n_struts
+    kappa = law.initial_kappa()
+    dmg = rng.random(m) < 0.3
+    kappa = np.where(dmg, law.d_p + rng.uniform(0.0, 1.0, m) * (law.d_f - law.d_p), kappa)
+    kappa = np.where(dmg & (rng.random(m) < 0.2), law.d_f, kappa)
+    kappa = np.where(law.snapback & (rng.random(m) < 0.3), np.inf, kappa)  # released
+    d_pl = np.where(np.isfinite(kappa), law.delta_pl(kappa), 0.0)
+    finite = np.where(np.isfinite(kappa), kappa, law.d_p)
+    at = np.choose(rng.integers(0, 4, m), [finite, d_pl, np.zeros(m), law.d_p])
+    delta = at + law.d_p * rng.choice([0.0, 1e-3, -1e-3, 0.5, -0.5, 2.0], m)
+    return delta, kappa

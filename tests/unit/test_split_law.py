@@ -10,32 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import random_law as _law
+from helpers import random_states as _states_of
 
 import partfrac
-from partfrac.material.law import Matrix, SplitLaw, StrutLaw
-from partfrac.solvers.events import EventDriver, _nearest_kinks, _states
-
-
-def _law(unloading: str, rng: np.random.Generator, m: int = 400) -> StrutLaw:
-    L_i, L_j = rng.uniform(0.5, 6.0, m), rng.uniform(0.5, 6.0, m)
-    L_m = rng.uniform(0.05, 2.0, m)
-    L_m[rng.random(m) < 0.1] = 400.0  # long layers: Δ_f ≤ Δ_p, brittle struts
-    A = rng.uniform(1.0, 100.0, m)
-    return StrutLaw.from_segments(L_i, L_j, L_m, A, Matrix(unloading=unloading))
-
-
-def _states_of(law: StrutLaw, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    m = law.n_struts
-    kappa = law.initial_kappa()
-    dmg = rng.random(m) < 0.3
-    kappa = np.where(dmg, law.d_p + rng.uniform(0.0, 1.0, m) * (law.d_f - law.d_p), kappa)
-    kappa = np.where(dmg & (rng.random(m) < 0.2), law.d_f, kappa)
-    kappa = np.where(law.snapback & (rng.random(m) < 0.3), np.inf, kappa)  # released
-    d_pl = np.where(np.isfinite(kappa), law.delta_pl(kappa), 0.0)
-    finite = np.where(np.isfinite(kappa), kappa, law.d_p)
-    at = np.choose(rng.integers(0, 4, m), [finite, d_pl, np.zeros(m), law.d_p])
-    delta = at + law.d_p * rng.choice([0.0, 1e-3, -1e-3, 0.5, -0.5, 2.0], m)
-    return delta, kappa
+from partfrac.material.law import SplitLaw
+from partfrac.solvers.events import EventDriver, SolverOptions, _nearest_kinks, _states
 
 
 @pytest.mark.parametrize("unloading", ["parallel", "secant"])
@@ -110,7 +90,9 @@ def test_subset_holds_the_struts_arrays_and_the_laws_scalars(elastic: bool) -> N
 
 
 def test_driver_kinks_and_states_on_the_split_equal_the_whole_law() -> None:
-    drv = EventDriver(partfrac.direct_tension("1A", seed=0).problem)
+    # the numpy forms (the compiled kernels are checked against these in test_fused.py)
+    problem = partfrac.direct_tension("1A", seed=0).problem
+    drv = EventDriver(problem, SolverOptions(compiled="off"))
     law = drv.law
     rng = np.random.default_rng(3)
     m = law.n_struts

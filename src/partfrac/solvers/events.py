@@ -54,6 +54,8 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
+from partfrac.solvers.fused import COMPILED_MODES, FusedPasses
+from partfrac.solvers.fused import available as fused_available
 from partfrac.solvers.linear import (
     SingularStiffnessError,
     Whitening,
@@ -174,6 +176,11 @@ class SolverOptions:
         contradict the guess, and fall back to the kink-space complementarity problem only
         where that does not give a consistent face with a positive definite tangent (or one
         negative eigenvalue and a snapback).
+    compiled
+        ``auto`` (the default: where numba is installed), ``on`` or ``off``: the per-strut
+        passes of each event (branches and tangents, event times, history and forces, kinks,
+        states) as compiled loops (:mod:`partfrac.solvers.fused`) instead of numpy array
+        passes. The same values bit for bit; ``on`` without numba is an error.
     """
 
     stop_fraction: float = 0.1
@@ -192,6 +199,7 @@ class SolverOptions:
     driver: str = "events"
     step_energy: float | None = None
     steps_per_crack: float = 50.0
+    compiled: str = "auto"
 
     def __post_init__(self) -> None:
         if self.driver not in ("events", "steps"):
@@ -227,6 +235,15 @@ class SolverOptions:
             raise ValueError(f"tol: expected a relative tolerance in (0, 1e-2), got {self.tol!r}")
         if self.face_guess not in ("auto", "on", "off"):
             raise ValueError(f"face_guess: expected 'auto', 'on' or 'off', got {self.face_guess!r}")
+        if self.compiled not in COMPILED_MODES:
+            raise ValueError(
+                f"compiled: expected one of {', '.join(COMPILED_MODES)}, got {self.compiled!r}"
+            )
+        if self.compiled == "on" and not fused_available():
+            raise ValueError(
+                "compiled: 'on' needs numba (pip install 'partfrac[fast]'), which is not "
+                "installed; use 'auto' or 'off'"
+            )
         if self.linear not in ("lowrank", "direct"):
             raise ValueError(f"linear: expected 'lowrank' or 'direct', got {self.linear!r}")
         resolve_method(self.factorization)
@@ -297,6 +314,13 @@ def _event_times(
         tau = (np.where(r > 0.0, hi, lo) - d_ref) / r
     tau[~(np.abs(r) > ztol)] = np.inf  # at rest (and NaN rates, as the comparisons give)
     return np.maximum(tau, 0.0)
+
+
+def _rate_signs(r: FloatArray, ztol: float, prev: NDArray[np.int8]) -> NDArray[np.int8]:
+    """Each strut's rate sign (±1, int8) where it moves (``|r| > ztol``), else ``prev``'s."""
+    moving = np.abs(r) > ztol
+    sign = (r > 0).view(np.int8) - (r < 0).view(np.int8)  # int8 from the comparisons
+    return np.where(moving, sign, prev).astype(np.int8, copy=False)
 
 
 def _soft(sides: _Sides, kinks: IntArray) -> tuple[FloatArray, FloatArray]:
@@ -428,6 +452,12 @@ class EventDriver:
         self._d_p_band = law.d_p + self._two_eta
         self._dissipation_memo: tuple[FloatArray, FloatArray] | None = None
         self.P_scale = law.strength_scale
+        #: the per-strut passes as compiled loops (SolverOptions.compiled), or None: numpy
+        self.fused = (
+            FusedPasses(law, self._two_eta, self._d_f_band, self._d_p_band)
+            if self.options.compiled != "off" and fused_available()
+            else None
+        )
 
     @functools.cached_property
     def _ghost(self) -> FloatArray:
@@ -472,7 +502,10 @@ class EventDriver:
     def _kinks(self, delta: FloatArray, kappa: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
         """``(flag, kv)``: the struts within the kink tolerance of a kink and each strut's
         nearest kink, mm. A virgin strut's only kink is ``κ = Δ_p``; the others' by
-        :func:`_nearest_kinks` on their subset."""
+        :func:`_nearest_kinks` on their subset (every strut's in one compiled loop where
+        :attr:`fused`)."""
+        if self.fused is not None:
+            return self.fused.kinks(delta, kappa)
         idx, sub = self.split.rest(kappa)
         if idx.size == kappa.size:  # every strut damaged: no gathers
             return _nearest_kinks(sub, delta, kappa, self.eta)
@@ -490,6 +523,14 @@ class EventDriver:
         new = np.where((new < law.d_f) & (new >= self._d_f_band), law.d_f, new)
         # a strut that just reached its strength (within round-off) has not softened yet
         return np.where((new > law.d_p) & (new <= self._d_p_band), law.d_p, new)
+
+    def _history_force(self, delta: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(κ', P)``: the history after reaching ``delta`` (:meth:`_update_kappa`) and the
+        struts' forces there, mm and N (one compiled loop where :attr:`fused`)."""
+        if self.fused is not None:
+            return self.fused.history_force(delta, kappa)
+        kappa_new = self._update_kappa(delta, kappa)
+        return kappa_new, self.split.force(delta, kappa_new)
 
     def _refined_enough(
         self,
@@ -972,8 +1013,11 @@ class EventDriver:
         law = self.law
         # each strut's branch and tangent to the right and the left of where it is: the
         # same off the kinks (flag), so evaluated once for all and again on the kinks only
-        br_p = self.split.branch(delta, kappa)
-        k_p = self.split.tangent(br_p, kappa)
+        if self.fused is not None:
+            br_p, k_p = self.fused.branch_tangent(delta, kappa)
+        else:
+            br_p = self.split.branch(delta, kappa)
+            k_p = self.split.tangent(br_p, kappa)
         br_m, k_m = br_p.copy(), k_p.copy()
         at = np.flatnonzero(flag)
         if at.size:
@@ -1756,13 +1800,16 @@ class EventDriver:
                 st.snapping = True
                 st.lam_max = st.lam
             # distance to the next event of each strut
-            lo, hi = self.split.bounds(inc.branch, kappa)
-            d_ref = np.where(flag, kv, delta)
             r = inc.rates
-            rmax = float(np.abs(r).max()) if r.size else 0.0
-            ztol = 1e-10 * rmax
-            tau_e = _event_times(r, ztol, lo, hi, d_ref)
-            tau = float(tau_e.min()) if m else np.inf
+            if self.fused is not None:
+                tau_e, tau, ztol = self.fused.event_times(r, inc.branch, kappa, flag, kv, delta)
+            else:
+                lo, hi = self.split.bounds(inc.branch, kappa)
+                d_ref = np.where(flag, kv, delta)
+                rmax = float(np.abs(r).max()) if r.size else 0.0
+                ztol = 1e-10 * rmax
+                tau_e = _event_times(r, ztol, lo, hi, d_ref)
+                tau = float(tau_e.min()) if m else np.inf
             if self.face is not None:
                 self.face.expect(tau_e)  # the nearest events: the next struts to change
             P0 = st.load
@@ -1794,8 +1841,7 @@ class EventDriver:
             if not drive_control or F_new.any():  # (all +0.0 otherwise: nothing to clear)
                 F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
             delta_new = self.B @ u_new
-            kappa_new = self._update_kappa(delta_new, kappa)
-            P_new = self.split.force(delta_new, kappa_new)
+            kappa_new, P_new = self._history_force(delta_new, kappa)
             # Newton correction with the piece's tangent
             res = 0.0
             for _ in range(6):
@@ -1806,8 +1852,7 @@ class EventDriver:
                     break  # the load of this (P_new, F_new) is the step's
                 u_new += self._full(self._solve_tangent(inc, -rf), 0.0)
                 delta_new = self.B @ u_new
-                kappa_new = self._update_kappa(delta_new, kappa)
-                P_new = self.split.force(delta_new, kappa_new)
+                kappa_new, P_new = self._history_force(delta_new, kappa)
             else:
                 load = self._load(P_new + F_new)
             # energies: exact trapezoids on a linear piece
@@ -1832,13 +1877,14 @@ class EventDriver:
             st.prev_active = inc.branch == Branch.SOFTENING
             st.last_soft = np.zeros(m, dtype=bool)
             st.last_soft[inc.kinks[inc.active]] = True
-            moving = np.abs(r) > ztol
-            # the sign of each moving strut's rate (int8 from the comparisons: np.sign's values)
-            sign = (r > 0).view(np.int8) - (r < 0).view(np.int8)
-            st.rate_sign = np.where(moving, sign, st.rate_sign).astype(np.int8, copy=False)
-            # states (SPEC §6)
             kappa = st.kappa
-            new_states = self._classify(kappa, inc.branch)
+            if self.fused is not None:
+                new_states, st.rate_sign = self.fused.states_signs(
+                    r, ztol, kappa, inc.branch, st.rate_sign
+                )
+            else:
+                st.rate_sign = _rate_signs(r, ztol, st.rate_sign)
+                new_states = self._classify(kappa, inc.branch)  # SPEC §6
             changed = np.flatnonzero(new_states != st.states)
             st.states = new_states
             if st.snapping and drive_control and inc.sign > 0 and st.lam >= st.lam_max:

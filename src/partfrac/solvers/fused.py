@@ -1,0 +1,136 @@
+"""The event driver's per-strut passes fused into compiled loops, where numba is installed.
+
+At every event the driver evaluates the strut law over every strut several times: the branch
+and tangent of each, the bounds of its branch and its parameter to the next event, its
+history and force after the step (and after each Newton correction), its nearest kink, its
+state and the sign of its rate. In numpy each of these is a chain of array passes (10–20
+selections each); here each is one loop over the struts (:mod:`._fused_numba`), with the same
+arithmetic strut by strut, hence the same bits (``tests/unit/test_fused.py`` compares every
+kernel with the numpy form it replaces, on random states with every branch, brittle and
+broken struts and both unloading rules, and a whole 3D run with the kernels and without).
+
+The numpy forms stay in the driver and the law: they are the oracles and the fallback where
+numba is absent. ``SolverOptions.compiled`` chooses (``auto``: the kernels where numba
+imports). numba is an optional dependency, in ``partfrac[fast]`` beside CHOLMOD.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+import numpy as np
+from numpy.typing import NDArray
+
+from partfrac.material.law import StrutLaw
+
+FloatArray = NDArray[np.float64]
+
+COMPILED_MODES = ("auto", "on", "off")
+
+
+def _module() -> ModuleType | None:
+    try:
+        return importlib.import_module("partfrac.solvers._fused_numba")
+    except ImportError:
+        return None
+
+
+def available() -> bool:
+    """Whether the compiled kernels can be used (numba imports)."""
+    return _module() is not None
+
+
+class FusedPasses:
+    """The compiled passes for the struts of ``law`` (forces N, elongations mm).
+
+    Parameters
+    ----------
+    law
+        The driver's strut law.
+    two_eta
+        Per strut, twice the kink tolerance, mm (the driver's ``2 η``).
+    d_f_band, d_p_band
+        Per strut, mm: the bands below ``Δ_f`` and above ``Δ_p`` within which the driver's
+        history update snaps ``κ`` to them (``Δ_f − 2η``, ``Δ_p + 2η``).
+    """
+
+    def __init__(
+        self, law: StrutLaw, two_eta: FloatArray, d_f_band: FloatArray, d_p_band: FloatArray
+    ) -> None:
+        mod = _module()
+        if mod is None:
+            raise ImportError("the compiled kernels need numba (pip install 'partfrac[fast]')")
+        self._k = mod
+        c = np.ascontiguousarray
+        self._law = tuple(c(a, dtype=np.float64) for a in (law.S, law.P_t, law.k_s, law.d_p))
+        self._d_f = c(law.d_f, dtype=np.float64)
+        self._snapback = c(law.snapback, dtype=np.bool_)
+        self._secant = bool(law.secant)
+        self._two_eta = c(two_eta, dtype=np.float64)
+        self._bands = (c(d_f_band, dtype=np.float64), c(d_p_band, dtype=np.float64))
+        self.m = law.n_struts
+
+    def branch_tangent(
+        self, delta: FloatArray, kappa: FloatArray
+    ) -> tuple[NDArray[np.int8], FloatArray]:
+        """``SplitLaw.branch`` (to the right) and ``SplitLaw.tangent`` on it, N/mm."""
+        br = np.empty(self.m, dtype=np.int8)
+        k = np.empty(self.m)
+        self._k.branch_tangent(
+            delta, kappa, *self._law, self._d_f, self._snapback, self._secant, br, k
+        )
+        return br, k
+
+    def event_times(
+        self,
+        r: FloatArray,
+        branch: NDArray[np.int8],
+        kappa: FloatArray,
+        flag: NDArray[np.bool_],
+        kv: FloatArray,
+        delta: FloatArray,
+    ) -> tuple[FloatArray, float, float]:
+        """``(τ_e, min τ_e, ztol)``: each strut's parameter to its next event on ``branch``
+        with rates ``r`` (``_event_times`` on ``SplitLaw.bounds``, from the kink ``kv``
+        where ``flag``, else from ``delta``), its minimum (``inf`` without struts) and the
+        rest tolerance ``1e-10 max|r|``."""
+        tau = np.empty(self.m)
+        tmin, ztol = self._k.event_times(
+            r, branch, kappa, flag, kv, delta, *self._law, self._d_f, self._secant, tau
+        )
+        return tau, float(tmin), float(ztol)
+
+    def history_force(self, delta: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(κ', P)``: the driver's history update at ``delta`` (``_update_kappa``) and the
+        struts' forces there (``SplitLaw.force``), mm and N."""
+        kap = np.empty(self.m)
+        P = np.empty(self.m)
+        self._k.history_force(
+            delta, kappa, *self._law, self._d_f, *self._bands, self._secant, kap, P
+        )
+        return kap, P
+
+    def kinks(self, delta: FloatArray, kappa: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
+        """``(flag, kv)`` of the driver's ``_kinks``: each strut's nearest kink, mm, and
+        whether it lies within ``2 η`` of it."""
+        flag = np.empty(self.m, dtype=np.bool_)
+        kv = np.empty(self.m)
+        self._k.kinks(delta, kappa, *self._law, self._d_f, self._two_eta, self._secant, flag, kv)
+        return flag, kv
+
+    def states_signs(
+        self,
+        r: FloatArray,
+        ztol: float,
+        kappa: FloatArray,
+        branch: NDArray[np.int8],
+        rate_sign: NDArray[np.int8],
+    ) -> tuple[NDArray[np.int8], NDArray[np.int8]]:
+        """``(states, rate_sign')``: SPEC §6 states from ``kappa`` and ``branch`` (the
+        driver's ``_classify``) and the rate signs with each moving strut's (``|r| > ztol``)
+        updated (a new array)."""
+        states = np.empty(self.m, dtype=np.int8)
+        sign = np.array(rate_sign, dtype=np.int8, copy=True)
+        self._k.states_signs(r, ztol, kappa, branch, self._law[3], self._d_f, sign, states)
+        return states, sign

@@ -1,0 +1,222 @@
+"""The compiled per-strut passes (``partfrac.solvers.fused``, numba) against the numpy forms
+they replace in the event driver, bit for bit.
+
+Each kernel does strut by strut the arithmetic of a chain of numpy array passes, so every
+value must be the same double, compared here by its bits (``view(int64)``: a ``-0.0`` for a
+``0.0`` or another NaN would fail), not by ``array_equal``. The oracles are the driver's own
+numpy forms: ``SplitLaw``'s branch, tangent, bounds and force, ``_event_times``,
+``EventDriver._update_kappa``, ``_kinks`` and ``_classify`` and ``_rate_signs``, on random
+states with every branch, brittle, broken and released struts, both unloading rules, strut
+rates of both signs, at rest, below the rest tolerance and NaN. Then whole runs (3D with the
+fast path, 2D with the kink-space LCP, with a brittle strut and with secant unloading) with
+the kernels and without: the same history and final state.
+
+Skipped where numba is not installed (``partfrac[fast]``): the driver then uses the numpy forms,
+which the other tests cover.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import types
+
+import numpy as np
+import pytest
+from helpers import make_brittle, random_law, random_states
+
+import partfrac
+from partfrac.geometry import Box, Gradation, pack_random
+from partfrac.material.law import Branch, SplitLaw, StrutLaw
+from partfrac.solvers import fused
+from partfrac.solvers.events import (
+    EventDriver,
+    SolverOptions,
+    _event_times,
+    _rate_signs,
+)
+from partfrac.solvers.records import StrutState
+
+needs_numba = pytest.mark.skipif(not fused.available(), reason="numba not installed")
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    return a.view(np.int64) if a.dtype == np.float64 else a
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(_bits(a), _bits(b))
+
+
+def _numpy_driver(law: StrutLaw) -> types.SimpleNamespace:
+    """What the driver's numpy forms read of ``self`` (its law, split, tolerances, bands)."""
+    eta = 1e-9 * law.d_p
+    return types.SimpleNamespace(
+        law=law,
+        split=SplitLaw(law),
+        eta=eta,
+        _two_eta=2.0 * eta,
+        _d_f_band=law.d_f - 2.0 * eta,
+        _d_p_band=law.d_p + 2.0 * eta,
+        fused=None,
+    )
+
+
+def _passes(ref: types.SimpleNamespace) -> fused.FusedPasses:
+    return fused.FusedPasses(ref.law, ref._two_eta, ref._d_f_band, ref._d_p_band)
+
+
+def _cases(unloading: str, seed: int, n: int = 6):  # noqa: ANN202 - a generator of cases
+    rng = np.random.default_rng(seed)
+    law = random_law(unloading, rng)
+    assert 0 < law.n_snapback < law.n_struts
+    for _ in range(n):
+        delta, kappa = random_states(law, rng)
+        yield rng, law, delta, kappa
+
+
+@needs_numba
+def test_codes_are_the_enums() -> None:
+    from partfrac.solvers import _fused_numba as k
+
+    assert (k._ELASTIC, k._SOFTENING, k._UNLOADING, k._OPEN, k._CLOSED) == tuple(Branch)
+    assert (k._S_ELASTIC, k._S_SOFTENING, k._S_UNLOADING, k._S_OPEN) == tuple(StrutState)
+
+
+@needs_numba
+def test_scalar_max_and_min_are_numpys() -> None:
+    """Every pair of special values: NaN from either side, the sign of equal zeros."""
+    from partfrac.solvers import _fused_numba as k
+
+    vals = [-np.inf, -1.5, -0.0, 0.0, 2.0, np.inf, np.nan]
+    for a, b in itertools.product(vals, vals):
+        for mine, theirs in ((k._max, np.maximum), (k._min, np.minimum)):
+            got = np.array([mine(a, b)])
+            want = theirs(np.array([a]), np.array([b]))
+            assert _same(got, want), (mine, a, b, got, want)
+
+
+@needs_numba
+@pytest.mark.parametrize("unloading", ["parallel", "secant"])
+def test_branch_tangent_force_history_kinks_bit_for_bit(unloading: str) -> None:
+    for _rng, law, delta, kappa in _cases(unloading, 5):
+        ref = _numpy_driver(law)
+        fp = _passes(ref)
+        br, k = fp.branch_tangent(delta, kappa)
+        want_br = ref.split.branch(delta, kappa)
+        assert _same(br, want_br) and _same(br, law.branch(delta, kappa))
+        assert _same(k, ref.split.tangent(want_br, kappa))
+        assert len(np.unique(br)) == 5  # every branch
+        # the history update and the force there (virgin struts crossing Δ_p, damaged ones
+        # on and below the envelope, into the bands of Δ_p and Δ_f)
+        for d in (delta, delta + 1e-9 * law.d_p * np.sign(delta), 2.0 * delta):
+            kap, P = fp.history_force(d, kappa)
+            want_kap = EventDriver._update_kappa(ref, d, kappa)  # type: ignore[arg-type]
+            assert _same(kap, want_kap)
+            assert _same(P, ref.split.force(d, want_kap))
+        flag, kv = fp.kinks(delta, kappa)
+        want_flag, want_kv = EventDriver._kinks(ref, delta, kappa)  # type: ignore[arg-type]
+        assert _same(flag, want_flag) and _same(kv, want_kv)
+        assert flag.any() and not flag.all()
+
+
+@needs_numba
+@pytest.mark.parametrize("unloading", ["parallel", "secant"])
+def test_event_times_bit_for_bit(unloading: str) -> None:
+    for rng, law, delta, kappa in _cases(unloading, 9):
+        ref = _numpy_driver(law)
+        fp = _passes(ref)
+        m = law.n_struts
+        side = rng.choice(np.array([-1, 1], dtype=np.int8), m)
+        branch = law.branch(delta, kappa, side)  # every branch, either side of the point
+        flag, kv = EventDriver._kinks(ref, delta, kappa)  # type: ignore[arg-type]
+        r = rng.normal(size=m) * law.d_p
+        r[rng.random(m) < 0.1] = 0.0  # at rest
+        r[rng.random(m) < 0.1] *= 1e-12  # below the rest tolerance
+        for rates in (r, -r, np.zeros(m), np.where(np.arange(m) == 7, np.nan, r)):
+            tau_e, tau, ztol = fp.event_times(rates, branch, kappa, flag, kv, delta)
+            lo, hi = ref.split.bounds(branch, kappa)
+            want_ztol = 1e-10 * float(np.abs(rates).max())
+            want = _event_times(rates, want_ztol, lo, hi, np.where(flag, kv, delta))
+            assert _same(tau_e, want)
+            assert _same(np.array([tau, ztol]), np.array([want.min(), want_ztol]))
+            if rates is r:  # events ahead, struts at rest and struts at their bound
+                assert np.isfinite(tau_e).any() and np.isinf(tau_e).any()
+                assert (tau_e == 0.0).any()
+    empty = fused.FusedPasses(law.subset(np.zeros(0, dtype=np.int64)), *(np.zeros(0),) * 3)
+    z = np.zeros(0)
+    tau_e, tau, ztol = empty.event_times(z, np.zeros(0, dtype=np.int8), z, z > 0, z, z)
+    assert tau_e.size == 0 and tau == np.inf and ztol == 0.0  # the driver's values for m = 0
+
+
+@needs_numba
+def test_states_and_rate_signs_bit_for_bit() -> None:
+    for rng, law, delta, kappa in _cases("parallel", 13):
+        ref = _numpy_driver(law)
+        fp = _passes(ref)
+        m = law.n_struts
+        branch = law.branch(delta, kappa, rng.choice(np.array([-1, 1], dtype=np.int8), m))
+        r = rng.normal(size=m)
+        r[rng.random(m) < 0.2] = 0.0
+        r[rng.random(m) < 0.1] = np.nan
+        prev = rng.integers(-1, 2, m).astype(np.int8)
+        states, sign = fp.states_signs(r, 0.3, kappa, branch, prev)
+        assert _same(states, EventDriver._classify(ref, kappa, branch))  # type: ignore[arg-type]
+        assert _same(sign, _rate_signs(r, 0.3, prev))
+        assert len(np.unique(states)) == 4 and len(np.unique(sign)) == 3
+
+
+def _same_outcome(a, b) -> None:  # noqa: ANN001 - two RunOutcomes
+    ha, hb = a.history, b.history
+    assert ha.n_steps == hb.n_steps and a.status == b.status
+    for c in ha.columns:
+        assert _same(np.asarray(ha.column(c)), np.asarray(hb.column(c))), c
+    for f in ("u", "kappa", "extra_dissipation"):
+        assert _same(getattr(a, f), getattr(b, f)), f
+    assert a.n_releases == b.n_releases
+
+
+def _both(problem):  # noqa: ANN001, ANN202 - a Problem; two RunOutcomes
+    return (
+        EventDriver(problem, SolverOptions(compiled="on")).run(),
+        EventDriver(problem, SolverOptions(compiled="off")).run(),
+    )
+
+
+@needs_numba
+def test_3d_run_with_the_kernels_is_the_numpy_run() -> None:
+    """3D: the fast path (face tangents), the kink-space LCP where it misses."""
+    box = Box(np.array([40.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
+    spec = partfrac.direct_tension(None, particles=pack_random(box, grad, 1))
+    on, off = _both(spec.problem)
+    assert on.status == "completed" and on.history.n_steps > 50
+    _same_outcome(on, off)
+
+
+@needs_numba
+def test_2d_runs_with_the_kernels_are_the_numpy_runs() -> None:
+    """2D 1A: secant unloading; and the first strut to crack made brittle (its force
+    released at fixed control, event by event)."""
+    prob = partfrac.direct_tension("1A", seed=0, unloading="secant").problem
+    on, off = _both(prob)
+    assert on.status == "completed"
+    _same_outcome(on, off)
+    prob = partfrac.direct_tension("1A", seed=0).problem
+    first = EventDriver(prob).run()
+    law = make_brittle(prob.law, int(first.history.state_changes[0, 1]))
+    on, off = _both(dataclasses.replace(prob, law=law))
+    assert on.status == "completed" and on.n_releases >= 1
+    _same_outcome(on, off)
+
+
+def test_compiled_option_is_checked(monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(ValueError, match=r"compiled: expected one of auto, on, off, got 'yes'"):
+        SolverOptions(compiled="yes")
+    monkeypatch.setattr(fused, "_module", lambda: None)  # as without numba
+    with pytest.raises(ValueError, match=r"compiled: 'on' needs numba"):
+        SolverOptions(compiled="on")
+    SolverOptions(compiled="auto")  # falls back to numpy
+    with pytest.raises(ImportError, match="numba"):
+        fused.FusedPasses(random_law("parallel", np.random.default_rng(0)), *(np.zeros(400),) * 3)
