@@ -5,8 +5,15 @@ forms it replaces (``StrutLaw.branch``/``tangent``/``bounds``/``force``,
 ``StrutLaw.update_kappa``, ``_nearest_kinks``, ``_event_times``, ``_states``), in the same
 order, so each strut's value is the same double. ``_max``/``_min`` are numpy's
 ``maximum``/``minimum`` on two scalars (a NaN in either gives NaN; of two equal zeros the
-second). ``error_model="numpy"``: a division by zero gives ±inf or NaN as in numpy, and no
+second). ``error_model="numpy"``: a division by zero gives ±inf or NaN as in numpy. No
 ``fastmath``: no contraction into fused multiply-adds, no reassociation.
+
+Two styles, each where it measured faster (session 14, 36 631 struts): branches where the
+common case (a virgin or elastic strut) skips work, such as the envelope's division
+(``branch_tangent``, ``event_times``, ``kinks``); every candidate computed and then selected
+(plain ``x if c else y`` between locals, conditions combined by ``&``/``|``, which do not
+short-circuit) where unpredictable branches cost more (``history_force``, ``states_signs``:
+2–5× faster so).
 
 Only :mod:`.fused` imports this module (numba is an optional dependency: ``partfrac[fast]``).
 The branch and state codes are those of ``material.law.Branch`` and ``records.StrutState``
@@ -22,28 +29,42 @@ _ELASTIC, _SOFTENING, _UNLOADING, _OPEN, _CLOSED = 0, 1, 2, 3, 4  # Branch
 _S_ELASTIC, _S_SOFTENING, _S_UNLOADING, _S_OPEN = 0, 1, 2, 3  # StrutState
 
 _jit = nb.njit(cache=True, error_model="numpy", nogil=True)
+_inline = nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
-@_jit
+@_inline
 def _max(a: float, b: float) -> float:
-    return a if (a > b or a != a) else b
+    pick_a = (a > b) | (a != a)
+    return a if pick_a else b
 
 
-@_jit
+@_inline
 def _min(a: float, b: float) -> float:
-    return a if (a < b or a != a) else b
+    pick_a = (a < b) | (a != a)
+    return a if pick_a else b
 
 
-@_jit
+@_inline
 def _envelope(kappa: float, P_t: float, k_s: float, d_p: float, d_f: float) -> float:
-    soft = P_t + k_s * (kappa - d_p)
-    return 0.0 if kappa >= d_f else _max(soft, 0.0)
+    soft = _max(P_t + k_s * (kappa - d_p), 0.0)
+    broken = kappa >= d_f
+    return 0.0 if broken else soft
 
 
-@_jit
-def _d_pl(
+@_inline
+def _d_pl(kappa: float, env: float, S: float, d_p: float, secant: bool) -> float:
+    """``Δ_pl`` of the parallel rule from the envelope force ``env`` (0 where virgin or
+    secant)."""
+    d_pl = kappa - env / S
+    zero = secant | (not (kappa > d_p))
+    return 0.0 if zero else d_pl
+
+
+@_inline
+def _d_pl_of(
     kappa: float, S: float, P_t: float, k_s: float, d_p: float, d_f: float, secant: bool
 ) -> float:
+    """:func:`_d_pl` with its envelope, computed only where it is asked for (in a branch)."""
     if secant or not (kappa > d_p):
         return 0.0
     return kappa - _envelope(kappa, P_t, k_s, d_p, d_f) / S
@@ -51,7 +72,8 @@ def _d_pl(
 
 @_jit
 def branch_tangent(delta, kappa, S, P_t, k_s, d_p, d_f, snapback, secant, br, k):  # type: ignore[no-untyped-def]
-    """Branch to the right of ``delta`` and its tangent, into ``br`` (int8) and ``k``."""
+    """Branch to the right of ``delta`` and its tangent, into ``br`` (int8) and ``k``.
+    Branches, not selects: the virgin struts (most of them) skip the envelope's division."""
     for i in range(delta.shape[0]):
         d, ka = delta[i], kappa[i]
         past = d >= ka
@@ -64,7 +86,7 @@ def branch_tangent(delta, kappa, S, P_t, k_s, d_p, d_f, snapback, secant, br, k)
             elif past and not broken and not snapback[i]:
                 b = _SOFTENING
             elif broken or (
-                not secant and d < _d_pl(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
+                not secant and d < _d_pl_of(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
             ):
                 b = _OPEN
             else:
@@ -81,36 +103,25 @@ def branch_tangent(delta, kappa, S, P_t, k_s, d_p, d_f, snapback, secant, br, k)
 
 
 @_jit
-def event_times(r, branch, kappa, flag, kv, delta, S, P_t, k_s, d_p, d_f, secant, tau):  # type: ignore[no-untyped-def]
-    """Each strut's parameter to its next event into ``tau``; returns ``(min τ, ztol)``.
-
-    The bounds of ``StrutLaw.bounds`` on ``branch``, the reference elongation (the kink's
-    ``kv`` where ``flag``, else ``delta``), the rest tolerance ``1e-10 max|r|`` and
-    ``_event_times``; ``min τ`` is ``inf`` for no struts."""
-    m = r.shape[0]
-    rmax = 0.0
-    for i in range(m):
-        a = abs(r[i])
-        if a != a:
-            rmax = a
-            break
-        if a > rmax:
-            rmax = a
-    ztol = 1e-10 * rmax
-    tmin = np.inf
-    for i in range(m):
+def event_times(r, branch, kappa, flag, kv, delta, S, P_t, k_s, d_p, d_f, secant, ztol, tau):  # type: ignore[no-untyped-def]
+    """Each strut's parameter to its next event into ``tau``: the bounds of
+    ``StrutLaw.bounds`` on ``branch``, the reference elongation (the kink's ``kv`` where
+    ``flag``, else ``delta``) and ``_event_times`` with the rest tolerance ``ztol``.
+    Branches on the branch code: most struts are elastic, and only the unloading and open
+    ones need ``Δ_pl``."""
+    for i in range(r.shape[0]):
         b, ka, ri = branch[i], kappa[i], r[i]
         if b == _SOFTENING:
             lo, hi = ka, d_f[i]
         elif b == _UNLOADING:
-            lo = 0.0 if secant else _d_pl(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
+            lo = 0.0 if secant else _d_pl_of(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
             hi = ka
         elif b == _OPEN:
             lo = 0.0
             if ka >= d_f[i]:
                 hi = np.inf
             else:
-                hi = _d_pl(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
+                hi = _d_pl_of(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
         elif b == _CLOSED:
             lo, hi = -np.inf, 0.0
         elif b == _ELASTIC:
@@ -119,15 +130,9 @@ def event_times(r, branch, kappa, flag, kv, delta, S, P_t, k_s, d_p, d_f, secant
             lo, hi = -np.inf, np.inf
         ref = kv[i] if flag[i] else delta[i]
         t = ((hi if ri > 0.0 else lo) - ref) / ri
-        if not (abs(ri) > ztol):
-            t = np.inf
-        t = _max(t, 0.0)
-        tau[i] = t
-        if t != t or tmin != tmin:
-            tmin = np.nan
-        elif t < tmin:
-            tmin = t
-    return tmin, ztol
+        moving = abs(ri) > ztol
+        t = t if moving else np.inf
+        tau[i] = _max(t, 0.0)
 
 
 @_jit
@@ -135,22 +140,28 @@ def history_force(delta, kappa, S, P_t, k_s, d_p, d_f, d_f_band, d_p_band, secan
     """The driver's history update (``_update_kappa``: κ ← max(κ, Δ) capped at Δ_f, snapped
     to Δ_f or Δ_p within their bands) into ``kap`` and the force ``P(Δ; κ)`` into ``P``."""
     for i in range(delta.shape[0]):
-        d = delta[i]
-        df, dp, Si = d_f[i], d_p[i], S[i]
-        new = _min(_max(kappa[i], d), _max(df, kappa[i]))
-        if new < df and new >= d_f_band[i]:
-            new = df
-        if new > dp and new <= d_p_band[i]:
-            new = dp
+        d, ka, df, dp, Si = delta[i], kappa[i], d_f[i], d_p[i], S[i]
+        new = _min(_max(ka, d), _max(df, ka))
+        to_f = (new < df) & (new >= d_f_band[i])
+        new = df if to_f else new
+        to_p = (new > dp) & (new <= d_p_band[i])
+        new = dp if to_p else new
         kap[i] = new
         env = _envelope(new, P_t[i], k_s[i], dp, df)
         elastic = Si * d
-        if secant:
-            below = (env / new if new > 0 else 0.0) * d
-        else:
-            below = _max(Si * (d - _d_pl(new, Si, P_t[i], k_s[i], dp, df, secant)), 0.0)
-        on_env = env if d >= new else below
-        P[i] = elastic if d <= 0.0 else (on_env if new > dp else elastic)
+        d_pl = _d_pl(new, env, Si, dp, secant)
+        pos = new > 0
+        secant_k = env / new
+        secant_k = secant_k if pos else 0.0
+        below_secant = secant_k * d
+        below_parallel = _max(Si * (d - d_pl), 0.0)
+        below = below_secant if secant else below_parallel
+        on = d >= new
+        on_env = env if on else below
+        damaged = new > dp
+        P_d = on_env if damaged else elastic
+        neg = d <= 0.0
+        P[i] = elastic if neg else P_d
 
 
 @_jit
@@ -165,7 +176,7 @@ def kinks(delta, kappa, S, P_t, k_s, d_p, d_f, two_eta, secant, flag, kv):  # ty
         dd = abs(c - d)
         if not secant:
             c1 = (
-                _d_pl(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
+                _d_pl_of(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
                 if (damaged and not broken)
                 else np.inf
             )
@@ -185,14 +196,13 @@ def states_signs(r, ztol, kappa, branch, d_p, d_f, rate_sign, states):  # type: 
     """SPEC §6 states (``_states``) into ``states`` and, in place, each moving strut's rate
     sign into ``rate_sign`` (``|r| > ztol``; the others keep theirs)."""
     for i in range(r.shape[0]):
-        ri, ka = r[i], kappa[i]
-        if abs(ri) > ztol:
-            rate_sign[i] = 1 if ri > 0 else (-1 if ri < 0 else 0)
-        if not (ka > d_p[i]):
-            states[i] = _S_ELASTIC
-        elif ka >= d_f[i]:
-            states[i] = _S_OPEN
-        elif branch[i] == _SOFTENING:
-            states[i] = _S_SOFTENING
-        else:
-            states[i] = _S_UNLOADING
+        ri, ka, old, b = r[i], kappa[i], rate_sign[i], branch[i]
+        sign = np.int8(ri > 0) - np.int8(ri < 0)
+        moving = abs(ri) > ztol
+        rate_sign[i] = sign if moving else old
+        soft = b == _SOFTENING
+        st = np.int8(_S_SOFTENING) if soft else np.int8(_S_UNLOADING)
+        broken = ka >= d_f[i]
+        st = np.int8(_S_OPEN) if broken else st
+        damaged = ka > d_p[i]
+        states[i] = st if damaged else np.int8(_S_ELASTIC)

@@ -95,11 +95,13 @@ class FusedPasses:
         with rates ``r`` (``_event_times`` on ``SplitLaw.bounds``, from the kink ``kv``
         where ``flag``, else from ``delta``), its minimum (``inf`` without struts) and the
         rest tolerance ``1e-10 max|r|``."""
+        # the reductions by numpy (its own NaN rules); the pass between them compiled
+        ztol = 1e-10 * float(np.abs(r).max()) if r.size else 0.0
         tau = np.empty(self.m)
-        tmin, ztol = self._k.event_times(
-            r, branch, kappa, flag, kv, delta, *self._law, self._d_f, self._secant, tau
+        self._k.event_times(
+            r, branch, kappa, flag, kv, delta, *self._law, self._d_f, self._secant, ztol, tau
         )
-        return tau, float(tmin), float(ztol)
+        return tau, float(tau.min()) if tau.size else np.inf, ztol
 
     def history_force(self, delta: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``(κ', P)``: the driver's history update at ``delta`` (``_update_kappa``) and the
