@@ -220,3 +220,19 @@ def test_compiled_option_is_checked(monkeypatch: pytest.MonkeyPatch) -> None:
     SolverOptions(compiled="auto")  # falls back to numpy
     with pytest.raises(ImportError, match="numba"):
         fused.FusedPasses(random_law("parallel", np.random.default_rng(0)), *(np.zeros(400),) * 3)
+
+
+def test_auto_compiles_large_networks_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``auto``: the compiled passes from ``FUSED_MIN_STRUTS`` struts on (where numba is
+    installed), and numba is not even looked for below that; ``on`` and ``off`` as asked."""
+    n = fused.FUSED_MIN_STRUTS
+    assert fused.wanted("auto", n) == fused.available()
+    assert not fused.wanted("off", 10 * n) and fused.wanted("on", 1)
+    looked: list[int] = []
+    real = fused._module
+    monkeypatch.setattr(fused, "_module", lambda: looked.append(1) or real())
+    assert not fused.wanted("auto", n - 1) and not looked
+    prob = partfrac.direct_tension("1A", seed=0).problem  # 2D: 304 struts
+    assert EventDriver(prob).fused is None and not looked
+    if fused.available():
+        assert EventDriver(prob, SolverOptions(compiled="on")).fused is not None

@@ -56,6 +56,7 @@ from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
 from partfrac.solvers.fused import COMPILED_MODES, FusedPasses
 from partfrac.solvers.fused import available as fused_available
+from partfrac.solvers.fused import wanted as fused_wanted
 from partfrac.solvers.linear import (
     SingularStiffnessError,
     Whitening,
@@ -177,10 +178,12 @@ class SolverOptions:
         where that does not give a consistent face with a positive definite tangent (or one
         negative eigenvalue and a snapback).
     compiled
-        ``auto`` (the default: where numba is installed), ``on`` or ``off``: the per-strut
-        passes of each event (branches and tangents, event times, history and forces, kinks,
-        states) as compiled loops (:mod:`partfrac.solvers.fused`) instead of numpy array
-        passes. The same values bit for bit; ``on`` without numba is an error.
+        ``auto`` (the default: where numba is installed and the network has at least
+        ``fused.FUSED_MIN_STRUTS`` = 10 000 struts, as every 3D paper specimen), ``on`` or
+        ``off``: the per-strut passes of each event (branches and tangents, event times,
+        history and forces, kinks, states) as compiled loops (:mod:`partfrac.solvers.fused`)
+        instead of numpy array passes. The same values bit for bit; ``on`` without numba is
+        an error.
     """
 
     stop_fraction: float = 0.1
@@ -455,7 +458,7 @@ class EventDriver:
         #: the per-strut passes as compiled loops (SolverOptions.compiled), or None: numpy
         self.fused = (
             FusedPasses(law, self._two_eta, self._d_f_band, self._d_p_band)
-            if self.options.compiled != "off" and fused_available()
+            if fused_wanted(self.options.compiled, law.n_struts)
             else None
         )
 

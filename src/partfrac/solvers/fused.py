@@ -11,7 +11,8 @@ broken struts and both unloading rules, and a whole 3D run with the kernels and 
 
 The numpy forms stay in the driver and the law: they are the oracles and the fallback where
 numba is absent. ``SolverOptions.compiled`` chooses (``auto``: the kernels where numba
-imports). numba is an optional dependency, in ``partfrac[fast]`` beside CHOLMOD.
+imports and the network has at least :data:`FUSED_MIN_STRUTS` struts). numba is an optional
+dependency, in ``partfrac[fast]`` beside CHOLMOD.
 """
 
 from __future__ import annotations
@@ -27,6 +28,12 @@ from partfrac.material.law import StrutLaw
 FloatArray = NDArray[np.float64]
 
 COMPILED_MODES = ("auto", "on", "off")
+#: ``auto`` compiles the passes of networks of at least this many struts only (every 3D paper
+#: specimen; not the 2D ones). Importing numba and loading its compiled kernels from the cache
+#: take ≈ 1–1.5 s per process, and the compiled passes save ≈ 0.1 µs per strut and event
+#: (``benchmarks/fused_kernels.py``: 1.2 ms per event on 3D 1A's 12 660 struts), so below
+#: this size a whole run rarely wins the start-up back (2D 3A: 5 000 struts, 700 events).
+FUSED_MIN_STRUTS = 10_000
 
 
 def _module() -> ModuleType | None:
@@ -39,6 +46,14 @@ def _module() -> ModuleType | None:
 def available() -> bool:
     """Whether the compiled kernels can be used (numba imports)."""
     return _module() is not None
+
+
+def wanted(mode: str, n_struts: int) -> bool:
+    """Whether a driver with ``SolverOptions.compiled = mode`` on ``n_struts`` struts uses the
+    compiled passes (numba is imported only where the size asks for it)."""
+    if mode == "on":
+        return True
+    return mode == "auto" and n_struts >= FUSED_MIN_STRUTS and available()
 
 
 class FusedPasses:
