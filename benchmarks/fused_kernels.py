@@ -6,7 +6,8 @@ count-matched spheres of ``tension_3d.py --yade`` with ``--csv FILE --box L d d`
 ``--steps`` events with the compiled passes, keeping the arguments of the last call of
 each kernel. Then, for each kernel, it times the numpy form (the baseline: ``SplitLaw``'s
 branch, tangent, bounds and force, ``_event_times``, ``_update_kappa``, ``_kinks``,
-``_classify`` and ``_rate_signs``) and the compiled loop on those arguments (the best of 7
+``_classify`` and ``_rate_signs``, the law's subset for the ``_at`` passes) and the compiled
+loop on those arguments (the best of 7
 batches), checks that both give the same bits, and prints a table with the ratio.
 
 Needs numba (``pip install 'partfrac[fast]'``); without it it says so and stops.
@@ -63,7 +64,15 @@ def _same(a: Any, b: Any) -> bool:
 def _capture(spec: Any, steps: int) -> tuple[events.EventDriver, dict[str, tuple[Any, ...]]]:
     """A driver run for ``steps`` events and the last arguments of each compiled pass."""
     seen: dict[str, tuple[Any, ...]] = {}
-    names = ("branch_tangent", "event_times", "history_force", "kinks", "states_signs")
+    names = (
+        "branch_tangent",
+        "branch_tangent_at",
+        "event_times",
+        "history_force",
+        "kinks",
+        "states_signs",
+        "dissipation_at",
+    )
     originals = {n: getattr(fused.FusedPasses, n) for n in names}
 
     def keep(name: str) -> Callable[..., Any]:
@@ -95,6 +104,15 @@ def _numpy_forms(drv: events.EventDriver) -> dict[str, Callable[..., Any]]:
         br = split.branch(delta, kappa)
         return br, split.tangent(br, kappa)
 
+    def branch_tangent_at(at: Any, d_at: Any, kappa: Any) -> Any:
+        sub = drv.law.subset(at)
+        br = sub.branch(d_at, kappa[at])
+        return br, sub.tangent(br, kappa[at])
+
+    def dissipation_at(at: Any, kappa: Any, D: Any) -> Any:
+        D[at] = drv.law.subset(at).dissipated_energy(kappa[at])
+        return D
+
     def event_times(r: Any, branch: Any, kappa: Any, flag: Any, kv: Any, delta: Any) -> Any:
         lo, hi = split.bounds(branch, kappa)
         ztol = 1e-10 * float(np.abs(r).max())
@@ -121,6 +139,8 @@ def _numpy_forms(drv: events.EventDriver) -> dict[str, Callable[..., Any]]:
         "history_force": history_force,
         "kinks": kinks,
         "states_signs": states_signs,
+        "branch_tangent_at": branch_tangent_at,
+        "dissipation_at": dissipation_at,
     }
 
 
@@ -148,6 +168,8 @@ def main(argv: list[str] | None = None) -> None:
 
         def compiled(mine: Callable[..., Any] = mine, args: tuple[Any, ...] = args) -> Any:
             out = mine(*args)
+            if out is None:  # dissipation_at: in place, into its last argument
+                return args[-1]
             return tuple(np.asarray(o) for o in out)
 
         def plain(f: Callable[..., Any] = forms[name], args: tuple[Any, ...] = args) -> Any:
@@ -157,7 +179,7 @@ def main(argv: list[str] | None = None) -> None:
         t_np, t_c = _best_us(plain), _best_us(compiled)
         tot_np, tot_c = tot_np + t_np, tot_c + t_c
         print(f"| {name} | {t_np:.0f} | {t_c:.0f} | {t_np / t_c:.2f} | {'yes' if same else 'NO'} |")
-    print(f"| all five | {tot_np:.0f} | {tot_c:.0f} | {tot_np / tot_c:.2f} | |")
+    print(f"| all | {tot_np:.0f} | {tot_c:.0f} | {tot_np / tot_c:.2f} | |")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@ they replace in the event driver, bit for bit.
 Each kernel does strut by strut the arithmetic of a chain of numpy array passes, so every
 value must be the same double, compared here by its bits (``view(int64)``: a ``-0.0`` for a
 ``0.0`` or another NaN would fail), not by ``array_equal``. The oracles are the driver's own
-numpy forms: ``SplitLaw``'s branch, tangent, bounds and force, ``_event_times``,
+numpy forms: ``SplitLaw``'s branch, tangent, bounds and force, the law's subset (its branch,
+tangent and dissipated energy on some struts), ``_event_times``,
 ``EventDriver._update_kappa``, ``_kinks`` and ``_classify`` and ``_rate_signs``, on random
 states with every branch, brittle, broken and released struts, both unloading rules, strut
 rates of both signs, at rest, below the rest tolerance and NaN. Then whole runs (3D with the
@@ -100,7 +101,7 @@ def test_scalar_max_and_min_are_numpys() -> None:
 @needs_numba
 @pytest.mark.parametrize("unloading", ["parallel", "secant"])
 def test_branch_tangent_force_history_kinks_bit_for_bit(unloading: str) -> None:
-    for _rng, law, delta, kappa in _cases(unloading, 5):
+    for rng, law, delta, kappa in _cases(unloading, 5):
         ref = _numpy_driver(law)
         fp = _passes(ref)
         br, k = fp.branch_tangent(delta, kappa)
@@ -119,6 +120,17 @@ def test_branch_tangent_force_history_kinks_bit_for_bit(unloading: str) -> None:
         want_flag, want_kv = EventDriver._kinks(ref, delta, kappa)  # type: ignore[arg-type]
         assert _same(flag, want_flag) and _same(kv, want_kv)
         assert flag.any() and not flag.all()
+        # some struts only, without their subset: the kinks' two sides, and the dissipation
+        at = np.flatnonzero(rng.random(law.n_struts) < 0.4)
+        sub = law.subset(at)
+        for d_at in (kv[at] + ref.eta[at], kv[at] - ref.eta[at], delta[at]):
+            b_at, k_at = fp.branch_tangent_at(at, d_at, kappa)
+            want_b = sub.branch(d_at, kappa[at])
+            assert _same(b_at, want_b) and _same(k_at, sub.tangent(want_b, kappa[at]))
+        D = np.full(law.n_struts, -1.0)
+        fp.dissipation_at(at, kappa, D)
+        assert _same(D[at], sub.dissipated_energy(kappa[at]))
+        assert (D[at] > 0).any() and np.all(np.delete(D, at) == -1.0)  # only D[at] written
 
 
 @needs_numba

@@ -1,7 +1,7 @@
 """The event driver's fused per-strut passes, compiled by numba (see :mod:`.fused`).
 
 Each kernel is one loop over the struts doing, strut by strut, the arithmetic of the numpy
-forms it replaces (``StrutLaw.branch``/``tangent``/``bounds``/``force``,
+forms it replaces (``StrutLaw.branch``/``tangent``/``bounds``/``force``/``dissipated_energy``,
 ``StrutLaw.update_kappa``, ``_nearest_kinks``, ``_event_times``, ``_states``), in the same
 order, so each strut's value is the same double. ``_max``/``_min`` are numpy's
 ``maximum``/``minimum`` on two scalars (a NaN in either gives NaN; of two equal zeros the
@@ -70,36 +70,75 @@ def _d_pl_of(
     return kappa - _envelope(kappa, P_t, k_s, d_p, d_f) / S
 
 
+@_inline
+def _branch_tangent_of(d, ka, S, P_t, k_s, d_p, d_f, snap, secant):  # type: ignore[no-untyped-def]
+    """A strut's branch to the right of ``d`` at history ``ka`` and its tangent (its law's
+    values ``S`` … ``snap``)."""
+    past = d >= ka
+    if not (ka > d_p):
+        b = _SOFTENING if (past and not snap) else _ELASTIC
+    else:
+        broken = ka >= d_f
+        if d < 0.0:
+            b = _CLOSED
+        elif past and not broken and not snap:
+            b = _SOFTENING
+        elif broken or (not secant and d < _d_pl_of(ka, S, P_t, k_s, d_p, d_f, secant)):
+            b = _OPEN
+        else:
+            b = _UNLOADING
+    if b == _SOFTENING:
+        k = k_s
+    elif b == _OPEN:
+        k = 0.0
+    elif secant and b == _UNLOADING:
+        k = _envelope(ka, P_t, k_s, d_p, d_f) / ka
+    else:
+        k = S
+    return b, k
+
+
 @_jit
 def branch_tangent(delta, kappa, S, P_t, k_s, d_p, d_f, snapback, secant, br, k):  # type: ignore[no-untyped-def]
     """Branch to the right of ``delta`` and its tangent, into ``br`` (int8) and ``k``.
     Branches, not selects: the virgin struts (most of them) skip the envelope's division."""
     for i in range(delta.shape[0]):
-        d, ka = delta[i], kappa[i]
-        past = d >= ka
-        if not (ka > d_p[i]):
-            b = _SOFTENING if (past and not snapback[i]) else _ELASTIC
-        else:
-            broken = ka >= d_f[i]
-            if d < 0.0:
-                b = _CLOSED
-            elif past and not broken and not snapback[i]:
-                b = _SOFTENING
-            elif broken or (
-                not secant and d < _d_pl_of(ka, S[i], P_t[i], k_s[i], d_p[i], d_f[i], secant)
-            ):
-                b = _OPEN
-            else:
-                b = _UNLOADING
+        b, t = _branch_tangent_of(
+            delta[i], kappa[i], S[i], P_t[i], k_s[i], d_p[i], d_f[i], snapback[i], secant
+        )
         br[i] = b
-        if b == _SOFTENING:
-            k[i] = k_s[i]
-        elif b == _OPEN:
-            k[i] = 0.0
-        elif secant and b == _UNLOADING:
-            k[i] = _envelope(ka, P_t[i], k_s[i], d_p[i], d_f[i]) / ka
+        k[i] = t
+
+
+@_jit
+def branch_tangent_at(at, d_at, kappa, S, P_t, k_s, d_p, d_f, snapback, secant, br, k):  # type: ignore[no-untyped-def]
+    """:func:`branch_tangent` of the struts ``at`` only, at elongations ``d_at`` (one per
+    strut of ``at``), into ``br[j]``, ``k[j]``: the law's subset without gathering it."""
+    for j in range(at.shape[0]):
+        i = at[j]
+        b, t = _branch_tangent_of(
+            d_at[j], kappa[i], S[i], P_t[i], k_s[i], d_p[i], d_f[i], snapback[i], secant
+        )
+        br[j] = b
+        k[j] = t
+
+
+@_jit
+def dissipation_at(at, kappa, S, P_t, k_s, d_p, d_f, secant, D):  # type: ignore[no-untyped-def]
+    """``StrutLaw.dissipated_energy`` of the struts ``at`` into ``D[at]`` (N·mm): the work
+    along the envelope to ``κ`` less what the strut would give back."""
+    for j in range(at.shape[0]):
+        i = at[j]
+        ka, Pti, ksi, dpi, dfi = kappa[i], P_t[i], k_s[i], d_p[i], d_f[i]
+        P = _envelope(ka, Pti, ksi, dpi, dfi)
+        kc = _min(ka, dfi)
+        if secant:
+            rec = 0.5 * P * kc
         else:
-            k[i] = S[i]
+            rec = 0.5 * P * P / S[i]
+        Pk = _envelope(kc, Pti, ksi, dpi, dfi)
+        work = 0.5 * Pti * dpi + 0.5 * (Pti + Pk) * (kc - dpi)
+        D[i] = work - rec if ka > dpi else 0.0
 
 
 @_jit

@@ -1023,7 +1023,11 @@ class EventDriver:
             k_p = self.split.tangent(br_p, kappa)
         br_m, k_m = br_p.copy(), k_p.copy()
         at = np.flatnonzero(flag)
-        if at.size:
+        if at.size and self.fused is not None:
+            kv_at, eta = kv[at], self.eta[at]
+            for br, k, d in ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta)):
+                br[at], k[at] = self.fused.branch_tangent_at(at, d, kappa)
+        elif at.size:
             sub, k_at, kv_at, eta = law.subset(at), kappa[at], kv[at], self.eta[at]
             for br, k, d in ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta)):
                 br[at] = sub.branch(d, k_at)
@@ -1517,7 +1521,10 @@ class EventDriver:
             return D
         seen, D = memo
         at = np.flatnonzero(seen != kappa)
-        if at.size:
+        if at.size and self.fused is not None:
+            self.fused.dissipation_at(at, kappa, D)
+            seen[at] = kappa[at]
+        elif at.size:
             D[at] = self.law.subset(at).dissipated_energy(kappa[at])
             seen[at] = kappa[at]
         return D

@@ -97,6 +97,22 @@ class FusedPasses:
         )
         return br, k
 
+    def branch_tangent_at(
+        self, at: NDArray[np.int64], d_at: FloatArray, kappa: FloatArray
+    ) -> tuple[NDArray[np.int8], FloatArray]:
+        """:meth:`branch_tangent` of the struts ``at`` at their elongations ``d_at`` (mm):
+        ``law.subset(at).branch(d_at, kappa[at])`` and its tangent, without the subset."""
+        br = np.empty(at.size, dtype=np.int8)
+        k = np.empty(at.size)
+        self._k.branch_tangent_at(
+            at, d_at, kappa, *self._law, self._d_f, self._snapback, self._secant, br, k
+        )
+        return br, k
+
+    def dissipation_at(self, at: NDArray[np.int64], kappa: FloatArray, D: FloatArray) -> None:
+        """``D[at] = law.subset(at).dissipated_energy(kappa[at])`` (N·mm), in place."""
+        self._k.dissipation_at(at, kappa, *self._law, self._d_f, self._secant, D)
+
     def event_times(
         self,
         r: FloatArray,
