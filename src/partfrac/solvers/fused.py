@@ -3,8 +3,10 @@
 At every event the driver evaluates the strut law over every strut several times: the branch
 and tangent of each, the bounds of its branch and its parameter to the next event, its
 history and force after the step (and after each Newton correction), its nearest kink, its
-state and the sign of its rate. In numpy each of these is a chain of array passes (10–20
-selections each); here each is one loop over the struts (:mod:`._fused_numba`), with the same
+state and the sign of its rate; and, on the struts that need them, the branches at the two
+sides of each kink and the dissipated energy where the history changed. In numpy each of
+these is a chain of array passes (10–20 selections each, and a gathered subset of the law
+for the last two); here each is one loop over the struts (:mod:`._fused_numba`), with the same
 arithmetic strut by strut, hence the same bits (``tests/unit/test_fused.py`` compares every
 kernel with the numpy form it replaces, on random states with every branch, brittle and
 broken struts and both unloading rules, and a whole 3D run with the kernels and without).
