@@ -45,7 +45,7 @@ def _best_us(f: Callable[[], Any], n: int = 50) -> float:
 
 def _bits(x: Any) -> list[np.ndarray]:
     xs = x if isinstance(x, tuple) else (x,)
-    return [np.ascontiguousarray(np.asarray(a, dtype=np.asarray(a).dtype)) for a in xs]
+    return [np.ascontiguousarray(a) for a in xs]
 
 
 def _same(a: Any, b: Any) -> bool:

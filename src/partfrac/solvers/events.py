@@ -1023,15 +1023,17 @@ class EventDriver:
             k_p = self.split.tangent(br_p, kappa)
         br_m, k_m = br_p.copy(), k_p.copy()
         at = np.flatnonzero(flag)
-        if at.size and self.fused is not None:
+        if at.size:
             kv_at, eta = kv[at], self.eta[at]
-            for br, k, d in ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta)):
-                br[at], k[at] = self.fused.branch_tangent_at(at, d, kappa)
-        elif at.size:
-            sub, k_at, kv_at, eta = law.subset(at), kappa[at], kv[at], self.eta[at]
-            for br, k, d in ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta)):
-                br[at] = sub.branch(d, k_at)
-                k[at] = sub.tangent(br[at], k_at)
+            both = ((br_p, k_p, kv_at + eta), (br_m, k_m, kv_at - eta))
+            if self.fused is not None:
+                for br, k, d in both:
+                    br[at], k[at] = self.fused.branch_tangent_at(at, d, kappa)
+            else:
+                sub, k_at = law.subset(at), kappa[at]
+                for br, k, d in both:
+                    br[at] = sub.branch(d, k_at)
+                    k[at] = sub.tangent(br[at], k_at)
         # the two sides differ on the flagged struts only: elsewhere the base is k_p, the soft
         # side −1 and the jump c zero (the values the selections over every strut gave)
         k_base = k_p.copy()
@@ -1521,11 +1523,11 @@ class EventDriver:
             return D
         seen, D = memo
         at = np.flatnonzero(seen != kappa)
-        if at.size and self.fused is not None:
-            self.fused.dissipation_at(at, kappa, D)
-            seen[at] = kappa[at]
-        elif at.size:
-            D[at] = self.law.subset(at).dissipated_energy(kappa[at])
+        if at.size:
+            if self.fused is not None:
+                self.fused.dissipation_at(at, kappa, D)
+            else:
+                D[at] = self.law.subset(at).dissipated_energy(kappa[at])
             seen[at] = kappa[at]
         return D
 
