@@ -46,6 +46,7 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
     import partfrac
+    from partfrac.solvers.linear import cholmod_blas
     from partfrac.solvers.records import STEP_COLUMNS
 
     spec = spec_of(args)
@@ -76,6 +77,8 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
         "cpu_s": cpu,
         "wall_s": wall,
         "final_N": float(cols["P"][-1]),
+        "blas": cholmod_blas().kind,
+        "blas_files": list(cholmod_blas().files),
     }
 
 
@@ -152,13 +155,16 @@ def main(argv: list[str] | None = None) -> None:
         f"# {case}, stop {a.stop:g} of the peak, max wall {a.max_wall}; machine load "
         f"{os.getloadavg()[0]:.1f} at the end"
     )
-    print("| code | steps | status | CPU [s] | wall [s] | final load [N] | imported from |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| code | steps | status | CPU [s] | wall [s] | final load [N] | CHOLMOD's BLAS "
+        "| imported from |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     labels = {"base": f"base {rev}", "new": f"new {head}" + (" + working tree" if dirty else "")}
     for name, r in rows.items():
         print(
             f"| {labels[name]} | {r['steps']} | {r['status']} | {r['cpu_s']:.1f} | "
-            f"{r['wall_s']:.1f} | {r['final_N']:.10g} | {r['file']} |"
+            f"{r['wall_s']:.1f} | {r['final_N']:.10g} | {r['blas']} | {r['file']} |"
         )
     print(f"same bits (on the steps both recorded): {'yes' if same else 'NO'}")
     print(f"base / new CPU: {rows['base']['cpu_s'] / rows['new']['cpu_s']:.3f}")

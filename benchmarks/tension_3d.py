@@ -195,6 +195,9 @@ def run_one(
     row["wall_s"] = time.perf_counter() - t0
     row["cpu_s"] = time.process_time() - c0
     row["peak_rss_mb"] = _rss_mb()
+    from partfrac.solvers.linear import cholmod_blas
+
+    row["blas"] = cholmod_blas().kind  # CHOLMOD's (1.4× slower on the reference one)
     return row
 
 
@@ -224,6 +227,7 @@ def _table(rows: list[dict]) -> None:
         ("wall_s", "{:.1f}"),
         ("cpu_s", "{:.1f}"),
         ("peak_rss_mb", "{:.0f}"),
+        ("blas", "{}"),
         ("wall_over_first", "{:.2f}"),
     ]
     print("| " + " | ".join(c for c, _ in cols) + " |")

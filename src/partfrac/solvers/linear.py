@@ -11,7 +11,8 @@ Methods
     Sparse Cholesky (supernodal, METIS/AMD ordering) from SuiteSparse through scikit-sparse.
     The fastest here (see ``BENCHMARKS.md`` and ``../shared/notes/linear-solvers.md``); needs
     Debian's ``libsuitesparse-dev`` and ``pip install "scikit-sparse<0.5"`` (the ``fast``
-    extra).
+    extra), and an optimised BLAS for CHOLMOD to call (``libopenblas0-pthread``: with the
+    reference BLAS a large 3D run takes 1.4× the time, see :func:`cholmod_blas`).
 ``superlu``
     scipy's SuperLU in symmetric mode without pivoting (``diag_pivot_thresh=0``): always
     available; the factor is then ``LDLᵀ`` up to scaling, and the signs of ``U``'s diagonal
@@ -120,6 +121,85 @@ def cholmod_available() -> bool:
     return True
 
 
+#: Shared-object name prefixes of optimised BLAS libraries, and of the reference BLAS
+#: (netlib), as the dynamic loader maps them (``/proc/self/maps``)
+OPTIMISED_BLAS = ("libopenblas", "libmkl", "libblis", "libatlas", "libsatlas", "libtatlas")
+REFERENCE_BLAS = ("libblas",)
+
+
+@dataclass(frozen=True)
+class BlasInfo:
+    """Which BLAS the sparse Cholesky (CHOLMOD) calls: ``kind`` is ``optimised`` (OpenBLAS,
+    MKL, BLIS or ATLAS mapped into the process), ``reference`` (only netlib's ``libblas``)
+    or ``unknown`` (no CHOLMOD, or not on Linux); ``files`` are the mapped libraries.
+
+    CHOLMOD's supernodal factorization and its multi-column solves are dense BLAS-3 work:
+    on the 8 000 count-matched spheres of ``benchmarks/tension_3d.py`` a whole 3D run took
+    1.32–1.40× the CPU time with the reference BLAS that Debian's ``libsuitesparse-dev``
+    installs by itself as with OpenBLAS (``libopenblas0-pthread``), side by side
+    (``benchmarks/cholmod_blas.py``, BENCHMARKS.md). numpy's and scipy's own bundled
+    OpenBLAS (``libscipy_openblas``) is not the one CHOLMOD links, and is not counted.
+    """
+
+    kind: str
+    files: tuple[str, ...]
+
+
+#: From this many unknowns on, a factorization with the reference BLAS warns
+#: (:class:`SlowBlasWarning`): 3D 1A (7 252 free DOF) took 1.10× the CPU time with it, the
+#: 8 000 spheres (20 634) 1.32–1.40× (BENCHMARKS.md, session 15)
+BLAS_WARN_MIN_DOF = 10_000
+
+
+class SlowBlasWarning(UserWarning):
+    """CHOLMOD calls the reference BLAS, which makes large factorizations slow."""
+
+
+def cholmod_blas(maps: str | None = None) -> BlasInfo:
+    """The BLAS that CHOLMOD calls in this process (imports scikit-sparse first, so that its
+    libraries are loaded). ``maps`` is the text of ``/proc/self/maps`` (read where None)."""
+    if not cholmod_available():
+        return BlasInfo("unknown", ())
+    if maps is None:
+        try:
+            with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+                maps = fh.read()
+        except OSError:
+            return BlasInfo("unknown", ())
+    files = sorted(
+        {
+            path
+            for path in (line.split()[-1] for line in maps.splitlines() if "/" in line)
+            if path.rsplit("/", 1)[-1].startswith(OPTIMISED_BLAS + REFERENCE_BLAS)
+        }
+    )
+    names = [f.rsplit("/", 1)[-1] for f in files]
+    if any(n.startswith(OPTIMISED_BLAS) for n in names):
+        kind = "optimised"
+    elif any(n.startswith(REFERENCE_BLAS) for n in names):
+        kind = "reference"
+    else:
+        kind = "unknown"
+    return BlasInfo(kind, tuple(files))
+
+
+@lru_cache(maxsize=1)
+def warn_reference_blas() -> None:
+    """Warn once per process where CHOLMOD calls the reference BLAS (:func:`cholmod_blas`)."""
+    import warnings
+
+    info = cholmod_blas()
+    if info.kind == "reference":
+        warnings.warn(
+            f"CHOLMOD calls the reference BLAS ({', '.join(info.files)}): large "
+            "factorizations and solves run several times slower than with an optimised "
+            "BLAS (a 3D run of 20 000 unknowns took 1.4x the time); on Debian or Ubuntu "
+            "install one with `apt-get install libopenblas0-pthread`",
+            SlowBlasWarning,
+            stacklevel=3,
+        )
+
+
 @dataclass
 class Factor:
     """A factorization of a symmetric sparse matrix.
@@ -179,6 +259,8 @@ class Factorizer:
 
         Kc = sp.csc_matrix(K)
         if self._symbolic is None:
+            if Kc.shape[0] >= BLAS_WARN_MIN_DOF:
+                warn_reference_blas()
             self._symbolic = _cholmod(analyze, Kc)
         return _cholmod(self._symbolic.cholesky, Kc)
 
