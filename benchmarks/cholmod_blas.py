@@ -25,15 +25,12 @@ Run::
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
-from typing import Any
 
-from columns_ahead_3d import add_specimen_arguments  # a sibling script
+from columns_ahead_3d import add_specimen_arguments  # sibling scripts
+from side_by_side import one_args, run_at_once
 
 HERE = Path(__file__).resolve()
 REPO = HERE.parent.parent
@@ -54,33 +51,14 @@ def main(argv: list[str] | None = None) -> None:
     if missing:
         print(f"no reference BLAS here ({', '.join(missing)} missing): nothing to compare")
         return
-    extra = [f"--size={a.size}", f"--seed={a.seed}", f"--stop={a.stop}"]
-    if a.csv:
-        extra += ["--csv", str(Path(a.csv).resolve())]
-    if a.box:
-        extra += ["--box", *map(str, a.box)]
-    if a.max_wall is not None:
-        extra += ["--max-wall", str(a.max_wall)]
-    sbs = HERE.parent / "side_by_side.py"
-    rows: dict[str, dict[str, Any]] = {}
+    env = dict(os.environ, PYTHONPATH=str(REPO / "src"), OPENBLAS_NUM_THREADS="1")
+    ref_path = ":".join(p for p in (a.reference, os.environ.get("LD_LIBRARY_PATH", "")) if p)
     with tempfile.TemporaryDirectory(prefix="partfrac_blas_") as tmp:
-        procs = {}
-        for name in ("installed", "reference"):
-            env = dict(os.environ, PYTHONPATH=str(REPO / "src"), OPENBLAS_NUM_THREADS="1")
-            if name == "reference":
-                env["LD_LIBRARY_PATH"] = ":".join(
-                    p for p in (a.reference, os.environ.get("LD_LIBRARY_PATH", "")) if p
-                )
-            cmd = [sys.executable, str(sbs), "--one", "--out", str(Path(tmp) / f"{name}.npz")]
-            procs[name] = subprocess.Popen(
-                cmd + extra, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-            )
-        for name, p in procs.items():
-            out, err = p.communicate()
-            lines = [s for s in out.splitlines() if s.startswith("{")]
-            if p.returncode != 0 or not lines:
-                raise RuntimeError(f"{name} run failed:\n{out}\n{err}")
-            rows[name] = json.loads(lines[-1])
+        runs = {
+            "installed": (env, Path(tmp) / "installed.npz"),
+            "reference": (dict(env, LD_LIBRARY_PATH=ref_path), Path(tmp) / "reference.npz"),
+        }
+        rows = run_at_once(runs, one_args(a))
     case = Path(a.csv).name if a.csv else f"3D {a.size} seed {a.seed}"
     print(
         f"# {case}, stop {a.stop:g} of the peak, max wall {a.max_wall}; machine load "
@@ -97,11 +75,13 @@ def main(argv: list[str] | None = None) -> None:
     if kinds != ("optimised", "reference"):
         print(f"the two runs mapped {kinds[0]} and {kinds[1]} BLAS: no ratio")
         return
-    ratio = rows["reference"]["cpu_s"] / rows["installed"]["cpu_s"]
-    print(f"reference / optimised CPU: {ratio:.3f}")
-    if a.max_wall is not None:
+    if all(r["status"] == "wall_limit" for r in rows.values()):
+        # both stopped by the wall limit: their CPU times are the limit, not a measure
         steps = rows["installed"]["steps"] / rows["reference"]["steps"]
         print(f"optimised / reference steps in the same wall time: {steps:.3f}")
+        return
+    ratio = rows["reference"]["cpu_s"] / rows["installed"]["cpu_s"]
+    print(f"reference / optimised CPU: {ratio:.3f}")
 
 
 if __name__ == "__main__":

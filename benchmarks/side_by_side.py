@@ -46,8 +46,15 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
     import partfrac
-    from partfrac.solvers.linear import cholmod_blas
     from partfrac.solvers.records import STEP_COLUMNS
+
+    try:  # session 15 on: which BLAS CHOLMOD calls (older bases cannot tell)
+        from partfrac.solvers.linear import cholmod_blas
+
+        blas = cholmod_blas()
+        blas_kind, blas_files = blas.kind, list(blas.files)
+    except ImportError:
+        blas_kind, blas_files = "not told (older code)", []
 
     spec = spec_of(args)
     seen: dict[str, Any] = {}
@@ -77,8 +84,8 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
         "cpu_s": cpu,
         "wall_s": wall,
         "final_N": float(cols["P"][-1]),
-        "blas": cholmod_blas().kind,
-        "blas_files": list(cholmod_blas().files),
+        "blas": blas_kind,
+        "blas_files": blas_files,
     }
 
 
@@ -96,6 +103,44 @@ def _same_bits(a: Path, b: Path) -> bool:
         elif not np.array_equal(x[k][:n], y[k][:n]):
             return False
     return True
+
+
+def one_args(a: argparse.Namespace) -> list[str]:
+    """The arguments of ``--one`` that name the case of ``a`` (add_specimen_arguments, and
+    ``--max-wall``)."""
+    extra = [f"--size={a.size}", f"--seed={a.seed}", f"--stop={a.stop}"]
+    if a.csv:
+        extra += ["--csv", str(Path(a.csv).resolve())]
+    if a.box:
+        extra += ["--box", *map(str, a.box)]
+    if a.max_wall is not None:
+        extra += ["--max-wall", str(a.max_wall)]
+    return extra
+
+
+def run_at_once(runs: dict[str, tuple[dict[str, str], Path]], extra: list[str]) -> dict:
+    """Start ``HERE --one`` once per ``name: (environment, record file)``, all at the same
+    time, and return each run's row; if one fails, the others are stopped and it raises."""
+    procs = {}
+    for name, (env, out) in runs.items():
+        cmd = [sys.executable, str(HERE), "--one", "--out", str(out), *extra]
+        procs[name] = subprocess.Popen(
+            cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+    rows = {}
+    try:
+        for name, p in procs.items():
+            text, err = p.communicate()
+            lines = [s for s in text.splitlines() if s.startswith("{")]
+            if p.returncode != 0 or not lines:
+                raise RuntimeError(f"{name} run failed:\n{text}\n{err}")
+            rows[name] = json.loads(lines[-1])
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    return rows
 
 
 def _git(*args: str, check: bool = True) -> str:
@@ -125,27 +170,12 @@ def main(argv: list[str] | None = None) -> None:
         tree = work / "base"
         _git("worktree", "add", "--detach", "-q", str(tree), rev)
         try:
-            extra = [f"--size={a.size}", f"--seed={a.seed}", f"--stop={a.stop}"]
-            if a.csv:
-                extra += ["--csv", str(Path(a.csv).resolve())]
-            if a.box:
-                extra += ["--box", *map(str, a.box)]
-            if a.max_wall is not None:
-                extra += ["--max-wall", str(a.max_wall)]
-            procs = {}
-            for name, src in (("base", tree / "src"), ("new", REPO / "src")):
-                env = dict(os.environ, PYTHONPATH=str(src), OPENBLAS_NUM_THREADS="1")
-                cmd = [sys.executable, str(HERE), "--one", "--out", str(work / f"{name}.npz")]
-                procs[name] = subprocess.Popen(
-                    cmd + extra, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-                )
-            rows = {}
-            for name, p in procs.items():
-                out, err = p.communicate()
-                lines = [s for s in out.splitlines() if s.startswith("{")]
-                if p.returncode != 0 or not lines:
-                    raise RuntimeError(f"{name} run failed:\n{out}\n{err}")
-                rows[name] = json.loads(lines[-1])
+            env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+            runs = {
+                name: (dict(env, PYTHONPATH=str(src)), work / f"{name}.npz")
+                for name, src in (("base", tree / "src"), ("new", REPO / "src"))
+            }
+            rows = run_at_once(runs, one_args(a))
             same = _same_bits(work / "base.npz", work / "new.npz")
         finally:
             _git("worktree", "remove", "--force", str(tree), check=False)
