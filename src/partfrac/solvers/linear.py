@@ -146,8 +146,8 @@ class BlasInfo:
 
 
 #: From this many unknowns on, a factorization with the reference BLAS warns
-#: (:class:`SlowBlasWarning`): 3D 1A (7 252 free DOF) took 1.10× the CPU time with it, the
-#: 8 000 spheres (20 634) 1.32–1.40× (BENCHMARKS.md, session 15)
+#: (:class:`SlowBlasWarning`): 3D 1A (7 252 free DOF) took 1.10–1.12× the CPU time with it,
+#: the 8 000 spheres (20 634) 1.32–1.40×, 3D 2A (62 258) 1.69× (BENCHMARKS.md, session 15)
 BLAS_WARN_MIN_DOF = 10_000
 
 
@@ -191,10 +191,10 @@ def warn_reference_blas() -> None:
     info = cholmod_blas()
     if info.kind == "reference":
         warnings.warn(
-            f"CHOLMOD calls the reference BLAS ({', '.join(info.files)}): large "
-            "factorizations and solves run several times slower than with an optimised "
-            "BLAS (a 3D run of 20 000 unknowns took 1.4x the time); on Debian or Ubuntu "
-            "install one with `apt-get install libopenblas0-pthread`",
+            f"CHOLMOD calls the reference BLAS ({', '.join(info.files)}): its "
+            "factorizations run 2-3x slower than with an optimised BLAS, whole 3D runs "
+            "1.3-1.4x at 20 000 unknowns and 1.7x at 62 000; on Debian or Ubuntu install "
+            "one with `apt-get install libopenblas0-pthread`",
             SlowBlasWarning,
             stacklevel=3,
         )
