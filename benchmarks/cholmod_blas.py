@@ -30,7 +30,7 @@ import tempfile
 from pathlib import Path
 
 from columns_ahead_3d import add_specimen_arguments  # sibling scripts
-from side_by_side import one_args, run_at_once
+from side_by_side import one_args, run_at_once, warm
 
 HERE = Path(__file__).resolve()
 REPO = HERE.parent.parent
@@ -58,6 +58,7 @@ def main(argv: list[str] | None = None) -> None:
             "installed": (env, Path(tmp) / "installed.npz"),
             "reference": (dict(env, LD_LIBRARY_PATH=ref_path), Path(tmp) / "reference.npz"),
         }
+        warm(env)  # numba's cache (one tree for both runs: once)
         rows = run_at_once(runs, one_args(a))
     case = Path(a.csv).name if a.csv else f"3D {a.size} seed {a.seed}"
     print(

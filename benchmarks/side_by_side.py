@@ -8,7 +8,10 @@ and runs it and the working tree's code at the same time, each in its own proces
 or the count-matched spheres of ``tension_3d.py --yade`` (``--csv FILE --box L d d --stop
 0.2``). It prints one row per version (steps, status, CPU and wall time, the final load, the
 file the code was imported from) and whether the two runs' recorded columns and final state
-are the same bits, then the base's CPU time over the new one's.
+are the same bits, then the base's CPU time over the new one's. Before the timed pair each
+version runs a small prism, one after the other, to fill numba's cache of its compiled passes
+(:func:`warm_up`; until session 16 the fresh worktree's base compiled inside its timed run, a
+bias of ≈ 3 % in the new code's favour on the 8 000 spheres).
 
 ``--max-wall S`` stops both runs after S s of wall time each. Both rows then show how far each
 got in the same time, and the bits are compared on the steps both recorded.
@@ -89,6 +92,34 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def warm_up() -> str:
+    """Fill numba's on-disk cache of the code on ``sys.path`` (the compiled passes, session 14
+    on): a 40 × 16 × 16 mm prism run to its end with them forced on. Run for each version,
+    one after the other, before the timed pair: else a fresh worktree's base compiles its
+    kernels inside its timed run (≈ 4 s, 3 % of the 8 000-sphere run) and the new code,
+    whose cache is warm, gains that much for nothing (sessions 14–15 measured so)."""
+    import numpy as np
+
+    import partfrac
+    from partfrac.geometry import Box, Gradation, pack_random
+
+    box = Box(np.array([40.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
+    spec = partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
+    try:
+        partfrac.run(spec, compiled="on")
+    except TypeError:  # before session 14: no compiled passes, nothing to warm
+        return "no compiled passes"
+    return "compiled passes cached"
+
+
+def warm(env: dict[str, str] | None = None) -> None:
+    """:func:`warm_up` in a subprocess with ``env`` (the code its ``PYTHONPATH`` names)."""
+    subprocess.run(
+        [sys.executable, str(HERE), "--warm"], env=env, check=True, stdout=subprocess.DEVNULL
+    )
+
+
 def _same_bits(a: Path, b: Path) -> bool:
     """The recorded columns on the steps both have, and the final state if both ran the
     same number of steps."""
@@ -157,10 +188,14 @@ def main(argv: list[str] | None = None) -> None:
     add_specimen_arguments(ap)
     ap.add_argument("--max-wall", type=float, default=None, help="stop each run after S s")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--warm", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
         print(json.dumps(run_one(a)), flush=True)
+        return
+    if a.warm:
+        print(warm_up(), flush=True)
         return
     rev = _git("rev-parse", "--short", a.base)
     head = _git("rev-parse", "--short", "HEAD")
@@ -175,6 +210,8 @@ def main(argv: list[str] | None = None) -> None:
                 name: (dict(env, PYTHONPATH=str(src)), work / f"{name}.npz")
                 for name, src in (("base", tree / "src"), ("new", REPO / "src"))
             }
+            for env_run, _ in runs.values():  # one after the other, untimed
+                warm(env_run)
             rows = run_at_once(runs, one_args(a))
             same = _same_bits(work / "base.npz", work / "new.npz")
         finally:

@@ -37,6 +37,8 @@ Run (small by default: 3D 1A only)::
     OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py --sizes --yade 8000
     OPENBLAS_NUM_THREADS=1 python benchmarks/tension_3d.py --sizes --yade 8000 --side-by-side
 
+Before any timed run a small prism fills numba's cache of the compiled passes (untimed).
+
 ``--max-wall S`` stops a run after S seconds of solver wall time (status ``wall_limit``; the
 row then shows how far it got).
 """
@@ -381,6 +383,12 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(run_one(a.name, a.seed, a.max_wall, a.csv, a.stop, a.box, a.driver)))
         return
     print(f"# machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    # numba's cache of the compiled passes filled before any timed run (until session 16 the
+    # first run of a fresh checkout compiled them inside its time: ≈ 4 s, the slowest of the
+    # side-by-side runs against Yade)
+    from side_by_side import warm  # a sibling script
+
+    warm()
     rows = []
     for name in a.sizes:
         extra = [] if a.max_wall is None else ["--max-wall", str(a.max_wall)]
