@@ -147,7 +147,7 @@ class BlasInfo:
 
 #: From this many unknowns on, a factorization with the reference BLAS warns
 #: (:class:`SlowBlasWarning`): 3D 1A (7 252 free DOF) took 1.10–1.12× the CPU time with it,
-#: the 8 000 spheres (20 634) 1.32–1.40×, 3D 2A (62 258) 1.69× (BENCHMARKS.md, session 15)
+#: the 8 000 spheres (20 634) 1.32–1.40×, 3D 2A (62 290) 1.69× (BENCHMARKS.md, session 15)
 BLAS_WARN_MIN_DOF = 10_000
 
 
