@@ -9,8 +9,10 @@ that reach on the driver's first reference stiffness: for a sample of struts, th
 of the rows on it and of the factor's entries in their columns (the work of a sparse forward
 solve), and, from one-column timings of the full solve, of ``solve_L`` and of ``solve_Lt``,
 what a column would cost with a sparse forward solve and a dense back solve, as a ratio to
-the full solve (the baseline, measured in the same run). Nothing in partfrac does this yet:
-it sizes the next step (docs/three_dimensional.md, "Left").
+the full solve (the baseline, measured in the same run). That ratio is a lower bound: it
+counts the forward solve's entries only; a prototype's column measured 0.84× on the 8 000
+spheres where this prints 0.67× (BENCHMARKS.md, session 16). Nothing in partfrac does this
+yet: it sizes the next step (docs/three_dimensional.md, "Left").
 
 Run::
 
