@@ -92,32 +92,32 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def warm_up() -> str:
+def warm_up() -> None:
     """Fill numba's on-disk cache of the code on ``sys.path`` (the compiled passes, session 14
     on): a 40 × 16 × 16 mm prism run to its end with them forced on. Run for each version,
     one after the other, before the timed pair: else a fresh worktree's base compiles its
     kernels inside its timed run (≈ 4 s, 3 % of the 8 000-sphere run) and the new code,
-    whose cache is warm, gains that much for nothing (sessions 14–15 measured so)."""
+    whose cache is warm, gains that much for nothing (session 16 measured so). Nothing to
+    do for code before session 14 or without numba."""
     import numpy as np
 
     import partfrac
     from partfrac.geometry import Box, Gradation, pack_random
 
+    try:
+        from partfrac.solvers.fused import available
+    except ImportError:  # before session 14: no compiled passes
+        return
+    if not available():  # no numba: the numpy forms, nothing compiled
+        return
     box = Box(np.array([40.0, 16.0, 16.0]))
     grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
-    spec = partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
-    try:
-        partfrac.run(spec, compiled="on")
-    except TypeError:  # before session 14: no compiled passes, nothing to warm
-        return "no compiled passes"
-    return "compiled passes cached"
+    partfrac.run(partfrac.direct_tension(None, particles=pack_random(box, grad, 0)), compiled="on")
 
 
 def warm(env: dict[str, str] | None = None) -> None:
     """:func:`warm_up` in a subprocess with ``env`` (the code its ``PYTHONPATH`` names)."""
-    subprocess.run(
-        [sys.executable, str(HERE), "--warm"], env=env, check=True, stdout=subprocess.DEVNULL
-    )
+    subprocess.run([sys.executable, str(HERE), "--warm"], env=env, check=True)
 
 
 def _same_bits(a: Path, b: Path) -> bool:
@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(run_one(a)), flush=True)
         return
     if a.warm:
-        print(warm_up(), flush=True)
+        warm_up()
         return
     rev = _git("rev-parse", "--short", a.base)
     head = _git("rev-parse", "--short", "HEAD")
