@@ -10,7 +10,9 @@ tangent and dissipated energy on some struts), ``_event_times``,
 states with every branch, brittle, broken and released struts, both unloading rules, strut
 rates of both signs, at rest, below the rest tolerance and NaN. Then whole runs (3D with the
 fast path, 2D with the kink-space LCP, with a brittle strut and with secant unloading) with
-the kernels and without: the same history and final state.
+the kernels and without: the same history and final state. The products with the
+compatibility matrix as strut loops (``StrutProducts``) against scipy's CSR products, bit for
+bit, and refused where the matrix is not the one its tables stand for.
 
 Skipped where numba is not installed (``partfrac[fast]``): the driver then uses the numpy forms,
 which the other tests cover.
@@ -190,10 +192,14 @@ def _same_outcome(a, b) -> None:  # noqa: ANN001 - two RunOutcomes
 
 
 def _both(problem):  # noqa: ANN001, ANN202 - a Problem; two RunOutcomes
-    return (
-        EventDriver(problem, SolverOptions(compiled="on")).run(),
-        EventDriver(problem, SolverOptions(compiled="off")).run(),
-    )
+    on = EventDriver(problem, SolverOptions(compiled="on"))
+    off = EventDriver(problem, SolverOptions(compiled="off"))
+    # in 3D the compiled run's products with B, Bf and Bfᵀ are the strut loops; the other
+    # run's, and the 2D runs', scipy's
+    loops = problem.network.dim == 3
+    assert (on._pB is not None) == loops and (on._pBf is not None) == loops
+    assert off._pB is None and off._pBf is None
+    return on.run(), off.run()
 
 
 @needs_numba
@@ -248,3 +254,76 @@ def test_auto_compiles_large_networks_only(monkeypatch: pytest.MonkeyPatch) -> N
     assert EventDriver(prob).fused is None and not looked
     if fused.available():
         assert EventDriver(prob, SolverOptions(compiled="on")).fused is not None
+
+
+def _network_products(dim: int, seed: int):  # noqa: ANN202 - a driver and its network
+    """A driver with the compiled products on a small packing (``dim`` 2 or 3), gripped at
+    both ends, so that rows of ``Bf`` lack the grips' columns."""
+    if dim == 3:
+        box = Box(np.array([40.0, 16.0, 16.0]))
+        grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
+        spec = partfrac.direct_tension(None, particles=pack_random(box, grad, seed))
+    else:
+        spec = partfrac.direct_tension("1A", seed=seed)
+    drv = EventDriver(spec.problem, SolverOptions(compiled="on"))
+    return drv, spec.problem.network
+
+
+@needs_numba
+def test_strut_products_are_scipys_bit_for_bit() -> None:
+    """``B u``, ``Bf v`` and ``Bfᵀ p`` by the strut loops (3D): the very doubles of scipy's
+    CSR products, for random vectors with exact zeros, negative zeros and huge and tiny
+    magnitudes (where a reordered sum would differ in the last bits)."""
+    dim = 3
+    drv, net = _network_products(dim, 0)
+    assert drv._pB is not None and drv._pBf is not None
+    assert drv.Bf.shape[1] < net.n_dof  # the grips' DOFs are not free
+    assert np.any(np.diff(drv.Bf.indptr) < 2 * dim)  # rows with missing columns
+    rng = np.random.default_rng(3)
+
+    def vector(n: int) -> np.ndarray:
+        x = rng.standard_normal(n) * 10.0 ** rng.integers(-12, 12, n)
+        x[rng.random(n) < 0.1] = 0.0
+        x[rng.random(n) < 0.05] = -0.0
+        return x
+
+    for _ in range(5):
+        u, v, p = vector(net.n_dof), vector(drv.Bf.shape[1]), vector(drv.Bf.shape[0])
+        assert _same(drv._pB.dot(u), drv.B @ u)
+        assert _same(drv._pBf.dot(v), drv.Bf @ v)
+        assert _same(drv._pBf.tdot(p), drv.BfT @ p)
+        # and through the driver's own entry points
+        assert _same(drv._Bf_dot(v), drv.Bf @ v) and _same(drv._BfT_dot(p), drv.BfT @ p)
+    # strided input (a column of a matrix) is taken as its values
+    V = np.stack([vector(drv.Bf.shape[1]) for _ in range(3)], axis=1)
+    assert _same(drv._pBf.dot(V[:, 1]), drv.Bf @ V[:, 1])
+
+
+@needs_numba
+def test_strut_products_refuse_other_matrices() -> None:
+    """``StrutProducts.build`` returns None unless the CSR is exactly the matrix its tables
+    stand for: a value changed, an unsorted row, a transpose that is not ``Aᵀ``, columns in
+    another order."""
+    drv, net = _network_products(3, 0)
+    free = drv.free
+    on_free = np.full(net.n_dof, -1, dtype=np.int64)
+    on_free[free] = np.arange(free.size)
+    args = (net.pairs, net.direction)
+    build = fused.StrutProducts.build
+    assert build(drv.Bf, drv.BfT, *args, on_free) is not None
+    changed = drv.Bf.copy()
+    changed.data[7] *= 1.0 + 2.0**-52
+    assert build(changed, changed.T.tocsr(), *args, on_free) is None
+    assert build(drv.Bf, changed.T.tocsr(), *args, on_free) is None
+    perm = np.random.default_rng(0).permutation(free.size)
+    shuffled = drv.Bf[:, perm].tocsr()  # its columns no longer follow the DOFs' order
+    assert build(shuffled, shuffled.T.tocsr(), *args, on_free) is None
+    unsorted = drv.Bf.copy()
+    a, b = unsorted.indptr[0], unsorted.indptr[1]
+    unsorted.indices[a:b] = unsorted.indices[a:b][::-1].copy()
+    unsorted.data[a:b] = unsorted.data[a:b][::-1].copy()
+    unsorted.has_sorted_indices = False
+    assert build(unsorted, drv.BfT, *args, on_free) is None
+    assert build(drv.Bf, drv.BfT, *args, np.arange(net.n_dof)) is None  # not B's columns
+    drv2, net2 = _network_products(2, 0)  # 2D: scipy's products
+    assert drv2.fused is not None and drv2._pB is None and drv2._pBf is None

@@ -245,3 +245,42 @@ def states_signs(r, ztol, kappa, branch, d_p, d_f, rate_sign, states):  # type: 
         st = np.int8(_S_OPEN) if broken else st
         damaged = ka > d_p[i]
         states[i] = st if damaged else np.int8(_S_ELASTIC)
+
+
+@_jit
+def strut_dot(cols, n, sign, x, y):  # type: ignore[no-untyped-def]
+    """``y = A x`` for a 3D compatibility matrix ``A`` whose row e is ``sign_e nᵀ`` at the
+    columns ``cols[e, :3]`` and ``−sign_e nᵀ`` at ``cols[e, 3:]`` (−1: no column), summed
+    from 0.0 in that order, as scipy's CSR product sums a row's sorted entries. (The three
+    axes are a literal: a loop bound read from ``n.shape`` made it twice as slow.)"""
+    for e in range(n.shape[0]):
+        s0 = sign[e]
+        s = 0.0
+        for k in range(3):
+            c = cols[e, k]
+            if c >= 0:
+                s += (s0 * n[e, k]) * x[c]
+        for k in range(3):
+            c = cols[e, 3 + k]
+            if c >= 0:
+                s += (-s0 * n[e, k]) * x[c]
+        y[e] = s
+
+
+@_jit
+def strut_tdot(cols, n, sign, p, f):  # type: ignore[no-untyped-def]
+    """``f = Aᵀ p`` (``A`` as in :func:`strut_dot`; ``f`` zeroed here): each column's terms
+    added strut by strut in increasing order, as scipy's CSR product with ``Aᵀ`` (sorted
+    indices) sums a row."""
+    f[:] = 0.0
+    for e in range(n.shape[0]):
+        s0 = sign[e]
+        pe = p[e]
+        for k in range(3):
+            c = cols[e, k]
+            if c >= 0:
+                f[c] += (s0 * n[e, k]) * pe
+        for k in range(3):
+            c = cols[e, 3 + k]
+            if c >= 0:
+                f[c] += (-s0 * n[e, k]) * pe

@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
-from partfrac.solvers.fused import COMPILED_MODES, FusedPasses
+from partfrac.solvers.fused import COMPILED_MODES, FusedPasses, StrutProducts
 from partfrac.solvers.fused import available as fused_available
 from partfrac.solvers.fused import wanted as fused_wanted
 from partfrac.solvers.linear import (
@@ -461,6 +461,29 @@ class EventDriver:
             if fused_wanted(self.options.compiled, law.n_struts)
             else None
         )
+        #: with the compiled passes, the hot products with ``B``, ``Bf`` and ``Bfᵀ`` as
+        #: compiled loops over the struts (the same bits as scipy's; None: scipy's)
+        self._pB: StrutProducts | None = None
+        self._pBf: StrutProducts | None = None
+        if self.fused is not None and self.T is None:
+            net = problem.network
+            every = np.arange(net.n_dof)
+            self._pB = StrutProducts.build(B, B.T.tocsr(), net.pairs, net.direction, every)
+            on_free = np.full(net.n_dof, -1, dtype=np.int64)
+            on_free[self.free] = np.arange(self.free.size)
+            self._pBf = StrutProducts.build(self.Bf, self.BfT, net.pairs, net.direction, on_free)
+
+    def _B_dot(self, u: FloatArray) -> FloatArray:
+        """``B u``: strut elongations (mm) of the displacements ``u`` (mm, every DOF)."""
+        return self.B @ u if self._pB is None else self._pB.dot(u)
+
+    def _Bf_dot(self, v: FloatArray) -> FloatArray:
+        """``Bf v``: strut elongations (mm) of the free DOFs' displacements ``v`` (mm)."""
+        return self.Bf @ v if self._pBf is None else self._pBf.dot(v)
+
+    def _BfT_dot(self, p: FloatArray) -> FloatArray:
+        """``Bfᵀ p``: the free DOFs' forces (N) of strut forces ``p`` (N)."""
+        return self.BfT @ p if self._pBf is None else self._pBf.tdot(p)
 
     @functools.cached_property
     def _ghost(self) -> FloatArray:
@@ -651,7 +674,7 @@ class EventDriver:
             return None
         rhs = f_drive - self._drive_force(k_t, bc)
         vf = face.solve_drive(rhs)
-        Bv = self.Bf @ vf
+        Bv = self._Bf_dot(vf)
         opening = float(np.sum((c[kinks] * sig * (Bv[kinks] + bc[kinks]))[on]))
         mu = 1.0 if n_neg == 0 or opening >= 0.0 else -1.0
         if mu != 1.0:  # (a product with 1.0 is the same bits)
@@ -870,7 +893,7 @@ class EventDriver:
             if n_neg != 0:
                 return n_neg, np.zeros(0), np.zeros(0), np.zeros(0)
             vf = face.solve_drive(f_drive - self._drive_force(k_t, bc))
-            rk = (self.Bf @ vf)[kinks] + bc[kinks]
+            rk = self._Bf_dot(vf)[kinks] + bc[kinks]
             return 0, vf, rk, np.where(on, ck * sig * rk, 0.0)
 
         on = start.copy()
@@ -895,7 +918,9 @@ class EventDriver:
                 rhs = f_drive - self._drive_force(k_t, bc)
                 self.n_face_active += 1
                 return self._face_result(
-                    _FaceTry(0, 1.0, 0.0, k_t, rhs, v, self.Bf @ v, np.zeros(0, dtype=np.int64)),
+                    _FaceTry(
+                        0, 1.0, 0.0, k_t, rhs, v, self._Bf_dot(v), np.zeros(0, dtype=np.int64)
+                    ),
                     exact,
                     bc,
                     f_drive,
@@ -930,7 +955,7 @@ class EventDriver:
                         return None
                     col = np.asarray(self.Bf[[int(kinks[j])]].toarray()).ravel()
                     w = face.solve(sig[j] * col)
-                    Bw = (self.Bf @ w)[kinks]
+                    Bw = self._Bf_dot(w)[kinks]
                     dz = np.where(P, ck * sig * Bw, 0.0)
                     dz[j] = 1.0
                     if not 1.0 / ck[j] - sig[j] * Bw[j] <= 0.0:
@@ -968,12 +993,12 @@ class EventDriver:
         guess = on
         r = Bv + mu * bc if ft.r is None else ft.r
         # (μ = 1: the product with 1.0 is the same bits)
-        res = (rhs if mu == 1.0 else mu * rhs) - self.BfT @ (k_t * Bv)
+        res = (rhs if mu == 1.0 else mu * rhs) - self._BfT_dot(k_t * Bv)
         # the face tangent is the true one (no residual stiffness for open struts, unlike
         # the base operator ``exact`` speaks of) unless a ghost stiffness holds it
         if face.ghosted or not self._refined_enough(True, res, mu, k_t, Bv, bc, f_drive, r):
             vf = vf + face.solve(res)
-            r = self.Bf @ vf + mu * bc
+            r = self._Bf_dot(vf) + mu * bc
         if mu > 0 and stable:
             face.accept(k_t)  # positive definite: fit to be the next reference
         side, branch, k = self._branches(r, kinks, guess, sides)
@@ -1109,7 +1134,7 @@ class EventDriver:
                 return v0_cache[0]
         else:
             v0 = F.solve(rhs0, refine=False)
-            r0k = (self.Bf @ v0 + bc)[kinks]
+            r0k = (self._Bf_dot(v0) + bc)[kinks]
 
             def v0_full() -> FloatArray:
                 return v0
@@ -1132,8 +1157,8 @@ class EventDriver:
                 face = chol[1]
             k_t = k_base.copy()
             k_t[kinks[active]] -= c[kinks[active]]
-            Bv = self.Bf @ vf
-            res = mu * (f_drive - self._drive_force(k_t, bc)) - self.BfT @ (k_t * Bv)
+            Bv = self._Bf_dot(vf)
+            res = mu * (f_drive - self._drive_force(k_t, bc)) - self._BfT_dot(k_t * Bv)
             proto = _Increment(
                 1, vf, vf, br_p, k_t, F, soft_side, kinks, active, Z, sig, M, True, 1.0, face
             )
@@ -1141,7 +1166,7 @@ class EventDriver:
                 r = Bv + mu * bc
             else:
                 vf = vf + self._solve_tangent(proto, res)
-                r = self.Bf @ vf + mu * bc
+                r = self._Bf_dot(vf) + mu * bc
             side, branch, k = self._branches(r, kinks, active, sides)
             v = self._full(vf, mu * (1.0 if drive_control else 0.0))
             sign = 1 if mu >= 0 else -1
@@ -1609,7 +1634,7 @@ class EventDriver:
             self._loop(st, on_step, checkpoint, checkpoint_every)
         finally:
             self._sync_counters(st)
-        delta = self.B @ st.u
+        delta = self._B_dot(st.u)
         P = self.law.force(delta, st.kappa)
         hist = st.history
         snaps = st.snapshots
@@ -1715,7 +1740,7 @@ class EventDriver:
         law, opt = self.law, self.options
         m = law.n_struts
         hist = st.history
-        delta = self.B @ st.u
+        delta = self._B_dot(st.u)
         P_strut = law.force(delta, st.kappa)
         st.status, st.message = "running", ""
         first_step = hist.n_steps
@@ -1852,18 +1877,18 @@ class EventDriver:
             F_new = F_ext if drive_control else np.where(releasing, F_ext - tau * F_start, 0.0)
             if not drive_control or F_new.any():  # (all +0.0 otherwise: nothing to clear)
                 F_new = np.where(np.abs(F_new) <= 1e-12 * np.maximum(F_start, 1e-300), 0.0, F_new)
-            delta_new = self.B @ u_new
+            delta_new = self._B_dot(u_new)
             kappa_new, P_new = self._history_force(delta_new, kappa)
             # Newton correction with the piece's tangent
             res = 0.0
             for _ in range(6):
-                rf = self.BfT @ (P_new + F_new)
+                rf = self._BfT_dot(P_new + F_new)
                 load = self._load(P_new + F_new)
                 res = float(np.linalg.norm(rf)) / max(abs(load), self.P_scale)
                 if res <= opt.tol:
                     break  # the load of this (P_new, F_new) is the step's
                 u_new += self._full(self._solve_tangent(inc, -rf), 0.0)
-                delta_new = self.B @ u_new
+                delta_new = self._B_dot(u_new)
                 kappa_new, P_new = self._history_force(delta_new, kappa)
             else:
                 load = self._load(P_new + F_new)

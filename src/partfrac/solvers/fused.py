@@ -23,6 +23,7 @@ import importlib
 from types import ModuleType
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.material.law import StrutLaw
@@ -169,3 +170,80 @@ class FusedPasses:
         sign = np.array(rate_sign, dtype=np.int8, copy=True)
         self._k.states_signs(r, ztol, kappa, branch, self._law[3], self._d_f, sign, states)
         return states, sign
+
+
+class StrutProducts:
+    """Products with a compatibility matrix ``A`` (``B`` or its free columns ``Bf``) and its
+    transpose as compiled loops over the struts, from each strut's two nodes and direction
+    and its six columns (56 bytes a strut) instead of the CSR's six indices and values
+    (72 bytes): on the 8 000 spheres' 36 631 struts ``B u`` 1.32×, ``Bf v`` 1.38× and
+    ``Bfᵀ p`` 1.19× faster than scipy's CSR product (``benchmarks/strut_products.py``,
+    session 17), about 1 % of the whole run.
+
+    The same bits as scipy's product: each row's terms are the CSR's values (``±n``, built
+    exactly so) times the same entries, summed from 0.0 in the CSR's order; the transpose
+    adds each column's terms strut by strut, the order of the sorted rows of ``Aᵀ``. Use
+    :meth:`build`, which returns None unless ``A`` and ``Aᵀ`` are exactly that matrix in
+    that order (checked entry by entry), so that the driver falls back to scipy.
+    """
+
+    def __init__(self, cols: NDArray[np.int32], n: FloatArray, sign: FloatArray, n_cols: int):
+        mod = _module()
+        if mod is None:
+            raise ImportError("the compiled kernels need numba (pip install 'partfrac[fast]')")
+        self._k = mod
+        self.cols, self.n, self.sign = cols, n, sign
+        self.shape = (int(n.shape[0]), int(n_cols))
+
+    @classmethod
+    def build(
+        cls,
+        A: sp.csr_matrix,
+        AT: sp.csr_matrix,
+        pairs: NDArray[np.int64],
+        direction: FloatArray,
+        columns: NDArray[np.int64],
+    ) -> StrutProducts | None:
+        """The products of ``A`` (m × n) and ``AT`` (its transpose), whose row e is ``−nᵀ``
+        at node ``pairs[e, 0]`` and ``+nᵀ`` at node ``pairs[e, 1]`` (``n = direction[e]``,
+        DOF ``3·node + axis``) on the DOFs that ``columns`` maps to columns of ``A`` (per
+        DOF, its column or −1); None in 2D (the 2D runs keep scipy's products: below
+        ``FUSED_MIN_STRUTS`` struts they are a small part of a run), where ``A`` or ``AT``
+        is not exactly that, in that order, or where numba is absent."""
+        if _module() is None or not (
+            sp.isspmatrix_csr(A) and sp.isspmatrix_csr(AT) and A.has_canonical_format
+        ):
+            return None
+        m, d = direction.shape
+        if d != 3 or A.shape[0] != m or AT.shape != (A.shape[1], m) or not AT.has_canonical_format:
+            return None
+        lo = np.minimum(pairs[:, 0], pairs[:, 1])
+        hi = np.maximum(pairs[:, 0], pairs[:, 1])
+        sign = np.where(pairs[:, 0] <= pairs[:, 1], -1.0, 1.0)  # of the lower node's block
+        dofs = np.concatenate([d * lo[:, None] + np.arange(d), d * hi[:, None] + np.arange(d)], 1)
+        cols = columns[dofs]
+        n = np.ascontiguousarray(direction, dtype=np.float64)
+        vals = np.concatenate([sign[:, None] * n, -sign[:, None] * n], axis=1)
+        keep = cols >= 0
+        # the CSR these tables stand for, entry by entry and in order
+        same = (
+            np.array_equal(np.diff(A.indptr), keep.sum(axis=1))
+            and np.array_equal(A.indices, cols[keep])
+            and np.array_equal(A.data, vals[keep])
+            and (AT != A.T).nnz == 0
+        )
+        if not same:
+            return None
+        return cls(np.ascontiguousarray(cols, dtype=np.int32), n, sign, int(A.shape[1]))
+
+    def dot(self, x: FloatArray) -> FloatArray:
+        """``A x`` (x one value per column of ``A``)."""
+        y = np.empty(self.shape[0])
+        self._k.strut_dot(self.cols, self.n, self.sign, np.ascontiguousarray(x, np.float64), y)
+        return y
+
+    def tdot(self, p: FloatArray) -> FloatArray:
+        """``Aᵀ p`` (p one value per strut)."""
+        f = np.empty(self.shape[1])
+        self._k.strut_tdot(self.cols, self.n, self.sign, np.ascontiguousarray(p, np.float64), f)
+        return f
