@@ -71,6 +71,51 @@ def test_solve_and_inertia_against_dense(system) -> None:  # noqa: ANN001
     assert ft.counters.n_factorizations == 1  # 60 columns held all 48 changes above
 
 
+def test_drive_solve_follows_the_grip_struts_without_solving(spec, system) -> None:  # noqa: ANN001
+    """``solve_drive(f, bc)`` is ``K_t⁻¹ (f − Bfᵀ (k_t ∘ bc))`` (against a dense solve) for
+    faces that change the grip struts' stiffnesses, and solves with the factor only when the
+    drive or the reference changes: the grip struts' columns carry the rest."""
+    Bf, S, k_s = system
+    prob = spec.problem
+    bc = np.asarray(prob.network.B.tocsr()[:, prob.prescribed] @ prob.pattern).ravel()
+    grip = np.flatnonzero(bc)
+    assert grip.size > 3
+    rng = np.random.default_rng(7)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=60, method="superlu", drive_struts=grip)
+    f = rng.standard_normal(Bf.shape[1])
+    assert ft.prepare(S) == 0
+    assert ft.F is not None
+    vectors: list[int] = []  # solves of one right-hand side (the columns are matrices)
+    plain = ft.F.solve
+
+    def counted(b: np.ndarray) -> np.ndarray:
+        vectors.extend([1] if b.ndim == 1 else [])
+        return plain(b)
+
+    ft.F.solve = counted  # type: ignore[method-assign]
+    x0 = ft.solve_drive(f, bc)
+    assert _rel(x0, np.linalg.solve(_dense(Bf, S), f - Bf.T @ (S * bc))) <= RTOL
+    assert len(vectors) == 1
+    inner = np.setdiff1d(np.arange(S.size), grip)
+    for n_grip, n_soft in ((1, 0), (3, 4), (grip.size, 8), (2, 12)):
+        k = S.copy()
+        g = rng.choice(grip, n_grip, replace=False)
+        k[g] = S[g] * rng.uniform(0.2, 0.9, n_grip)  # unloading grip struts: softer
+        soft = rng.choice(inner, n_soft, replace=False)
+        k[soft] = k_s[soft]
+        assert ft.prepare(k) is not None
+        want = np.linalg.solve(_dense(Bf, k), f - Bf.T @ (k * bc))
+        assert _rel(ft.solve_drive(f, bc), want) <= RTOL
+        # without the drive's strut rates: the plain right-hand side
+        assert _rel(ft.solve_drive(f), np.linalg.solve(_dense(Bf, k), f)) <= RTOL
+    # a solve per change of the drive only (bc, none, bc, ... : the first face's drive is
+    # the reference's, kept), none for the four faces: 1 + (2 · 4 − 1)
+    assert ft.counters.n_factorizations == 1 and len(vectors) == 8
+    for _ in range(3):
+        ft.solve_drive(f, bc)
+    assert len(vectors) == 9  # the drive with bc again: solved once, then kept
+
+
 def test_refactor_when_the_rank_is_exceeded_and_unavailable_when_indefinite(system) -> None:  # noqa: ANN001
     Bf, S, k_s = system
     rng = np.random.default_rng(2)

@@ -436,6 +436,7 @@ class EventDriver:
                 self.tangent.counters,
                 method=self.options.factorization,
                 assembler=getattr(self.tangent, "assembler", None),
+                drive_struts=self._grip,
             )
             if on
             else None
@@ -673,7 +674,7 @@ class EventDriver:
         if n_neg is None or n_neg > max_neg:
             return None
         rhs = f_drive - self._drive_force(k_t, bc)
-        vf = face.solve_drive(rhs)
+        vf = face.solve_drive(f_drive, bc)
         Bv = self._Bf_dot(vf)
         opening = float(np.sum((c[kinks] * sig * (Bv[kinks] + bc[kinks]))[on]))
         mu = 1.0 if n_neg == 0 or opening >= 0.0 else -1.0
@@ -892,7 +893,7 @@ class EventDriver:
             n_neg = face.prepare(k_t)
             if n_neg != 0:
                 return n_neg, np.zeros(0), np.zeros(0), np.zeros(0)
-            vf = face.solve_drive(f_drive - self._drive_force(k_t, bc))
+            vf = face.solve_drive(f_drive, bc)
             rk = self._Bf_dot(vf)[kinks] + bc[kinks]
             return 0, vf, rk, np.where(on, ck * sig * rk, 0.0)
 

@@ -784,9 +784,11 @@ class FaceTangent:
 
     and by Haynsworth's inertia additivity (``K_ref`` positive definite) ``K_t`` has
     ``n₊(C) − n₊(δ)`` negative eigenvalues: whether the face is stable costs one eigenvalue
-    decomposition of the small ``C``. The drive's ``K_ref⁻¹ rhs`` is kept while neither the
-    factor nor the drive changes (:meth:`solve_drive`), so an event costs the solve for the
-    strut that changed branch and dense work of size n_free × |W|. Once ``W`` outgrows
+    decomposition of the small ``C``. The drive's ``K_ref⁻¹ rhs`` at the reference is kept
+    while neither the factor nor the drive changes, and the grip struts that differ from
+    the reference are carried by their columns (:meth:`solve_drive`), so an event costs
+    the solve for the strut that changed branch and dense work of size n_free × |W|. Once
+    ``W`` outgrows
     ``max_rank`` the current ``k_t`` is factored as the new reference; where that fails
     (``K_t`` is not positive definite, as on a snapback) the tangent is unavailable for
     :data:`FACE_COOLDOWN` increments (the driver counts them with :meth:`cool`).
@@ -817,6 +819,9 @@ class FaceTangent:
     assembler
         The :class:`~partfrac.solvers.assembly.Assembler` of ``Bf`` to share (one is built
         where None).
+    drive_struts
+        The struts off which the drive's strut rates ``bc`` of :meth:`solve_drive` are zero
+        (the grips' struts); all where None.
     """
 
     def __init__(
@@ -827,11 +832,19 @@ class FaceTangent:
         max_rank: int = FACE_MAX_RANK,
         method: str = "auto",
         assembler: Assembler | None = None,
+        drive_struts: IntArray | None = None,
     ) -> None:
         self.Bf = Bf
         self.BfT = Bf.T.tocsr()
         self.m = Bf.shape[0]
         self.ghost = ghost_stiffness(self.BfT, S)
+        #: the struts whose stiffness enters the drive's force (``bc`` nonzero; all if None)
+        self.drive_struts = (
+            np.arange(self.m, dtype=np.int64)
+            if drive_struts is None
+            else np.asarray(drive_struts, dtype=np.int64)
+        )
+        self._drive_BT = self.BfT[:, self.drive_struts].tocsr()
         if assembler is not None and (assembler.n, assembler.map.shape[1]) != (
             Bf.shape[1],
             Bf.shape[0],
@@ -874,8 +887,11 @@ class FaceTangent:
         self._Y = np.zeros((n, self.max_rank), order="F")
         self._GW = np.zeros((self.max_rank, self.max_rank))
         self.W = np.zeros(0, dtype=np.int64)  # struts where the current k_t differs
+        self._d = np.zeros(0)  # k_t − k_ref on W, N/mm
         self._lu: tuple[FloatArray, IntArray] | None = None
-        self._memo: tuple[FloatArray, FloatArray] | None = None  # (rhs, K_ref⁻¹ rhs)
+        #: (f_drive, bc on the drive struts, K_ref⁻¹ (f_drive − Bfᵀ (k_ref ∘ bc))): see
+        #: solve_drive
+        self._memo: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     def _refactor(self, k: FloatArray) -> bool:
         from partfrac.solvers.linear import (
@@ -1030,11 +1046,12 @@ class FaceTangent:
         self._add(new)
         self.W = W
         if W.size == 0:
-            self._lu = None
+            self._lu, self._d = None, np.zeros(0)
             return 0
         assert self.k_ref is not None
         p = self.pos[W]
         d = k[W] - self.k_ref[W]
+        self._d = d
         C = self._GW[np.ix_(p, p)]
         C[np.diag_indices_from(C)] += 1.0 / d
         ev = np.linalg.eigvalsh(C)
@@ -1060,12 +1077,18 @@ class FaceTangent:
         reference is factored at, once the changes outgrow ``max_rank``."""
         self.k_good = k.copy()
 
-    def _woodbury(self, y: FloatArray) -> FloatArray:
+    def _woodbury(self, y: FloatArray, s: FloatArray | None = None) -> FloatArray:
+        """``K_t⁻¹ r`` from ``y − Y_W s = K_ref⁻¹ r`` (``s`` on ``W``, zero where None):
+        ``y − Y_W (s + C⁻¹ (B_W y − G_WW s))``, one product with the columns."""
         if self._lu is None:
             return y
-        t = sla.lu_solve(self._lu, self.rows.dot(self.W, y), check_finite=False)
+        p = self.pos[self.W]
+        e = self.rows.dot(self.W, y)
+        if s is not None:
+            e = e - self._GW[np.ix_(p, p)] @ s
+        t = sla.lu_solve(self._lu, e, check_finite=False)
         full = np.zeros(self.members.size)
-        full[self.pos[self.W]] = t
+        full[p] = t if s is None else s + t
         return y - self._Y[:, : self.members.size] @ full  # type: ignore[no-any-return]
 
     def solve(self, rhs: FloatArray) -> FloatArray:
@@ -1074,18 +1097,31 @@ class FaceTangent:
         self.counters.n_solves += 1
         return self._woodbury(self.F.solve(rhs))
 
-    def solve_drive(self, rhs: FloatArray) -> FloatArray:
-        """:meth:`solve` for the drive, whose ``K_ref⁻¹ rhs`` is kept while the drive (the
-        stiffnesses of the grip struts) and the reference stay the same."""
-        assert self.F is not None
+    def solve_drive(self, f_drive: FloatArray, bc: FloatArray | None = None) -> FloatArray:
+        """``K_t⁻¹ (f_drive − Bfᵀ (k_t ∘ bc))`` (N per unit drive; ``bc`` the drive's strut
+        rates, zero off :attr:`drive_struts`; none where None) for the ``k_t`` of the last
+        :meth:`prepare`: the drive's response, whose right-hand side depends on the face
+        through the grip struts' stiffnesses. With ``y₀ = K_ref⁻¹ (f_drive − Bfᵀ (k_ref ∘
+        bc))``, kept while the reference and the drive stay the same, and the grip struts
+        that differ from the reference among ``W`` (their columns are in ``Y``),
+        ``K_ref⁻¹ rhs = y₀ − Y_W (δ ∘ bc_W)``: no solve where a grip strut changes branch
+        (before session 17 each such change solved again: 658 of the 780 drive solves of
+        the 8 000 spheres)."""
+        assert self.F is not None and self.k_ref is not None
+        g = self.drive_struts
+        bc_g = np.zeros(g.size) if bc is None else bc[g]
         memo = self._memo
-        if memo is not None and np.array_equal(memo[0], rhs):
-            y = memo[1]
+        if memo is not None and np.array_equal(memo[1], bc_g) and np.array_equal(memo[0], f_drive):
+            y = memo[2]
         else:
             self.counters.n_solves += 1
+            rhs = f_drive if bc is None else f_drive - self._drive_BT @ (self.k_ref[g] * bc_g)
             y = self.F.solve(rhs)
-            self._memo = (rhs.copy(), y)
-        return self._woodbury(y)
+            self._memo = (f_drive.copy(), bc_g, y)
+        if bc is None or self._lu is None:
+            return self._woodbury(y)
+        s = self._d * bc[self.W]
+        return self._woodbury(y, s if s.any() else None)
 
     def dump(self) -> tuple[FloatArray, IntArray, FloatArray, FloatArray, int, FloatArray]:
         """What a checkpoint keeps: ``k_ref`` (empty if none), the members in their order,
