@@ -144,16 +144,28 @@ def _numpy_forms(drv: events.EventDriver) -> dict[str, Callable[..., Any]]:
     }
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+def compiled_case(
+    ap: argparse.ArgumentParser, argv: list[str] | None
+) -> tuple[argparse.Namespace, Any] | None:
+    """The options (with :func:`add_specimen_arguments`) and the spec they name, its header
+    printed; None, said so, where numba is not installed (shared with strut_products.py)."""
     add_specimen_arguments(ap)
-    ap.add_argument("--steps", type=int, default=2000, help="events before the state is taken")
     a = ap.parse_args(argv)
     if not fused.available():
         print("numba is not installed (pip install 'partfrac[fast]'): nothing to compare")
-        return
+        return None
     spec = spec_of(a)
     print_specimen(a, spec)
+    return a, spec
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--steps", type=int, default=2000, help="events before the state is taken")
+    case = compiled_case(ap, argv)
+    if case is None:
+        return
+    a, spec = case
     drv, seen = _capture(spec, a.steps)
     assert drv.fused is not None
     law = drv.law

@@ -19,40 +19,18 @@ Run::
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
-from columns_ahead_3d import add_specimen_arguments, print_specimen, spec_of  # a sibling
+from fused_kernels import _best_us, _same, compiled_case  # a sibling: the same timing
 
-from partfrac.solvers import events, fused
-
-
-def _best_us(f: Callable[[], Any], n: int = 200) -> float:
-    f()
-    best = np.inf
-    for _ in range(7):
-        t = time.perf_counter()
-        for _ in range(n):
-            f()
-        best = min(best, (time.perf_counter() - t) / n)
-    return 1e6 * best
-
-
-def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+from partfrac.solvers import events
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_specimen_arguments(ap)
-    args = ap.parse_args(argv)
-    if not fused.available():
-        print("numba is not installed (pip install 'partfrac[fast]'): nothing to compare")
+    case = compiled_case(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]), argv)
+    if case is None:
         return
-    spec = spec_of(args)
-    print_specimen(args, spec)
+    spec = case[1]
     drv = events.EventDriver(spec.problem, events.SolverOptions(compiled="on"))
     if drv._pB is None or drv._pBf is None:
         print("the strut loops were refused for this problem (not a plain B): nothing to time")
@@ -69,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| product | scipy CSR [µs] | strut loops [µs] | scipy / loops | same bits |")
     print("|---|---|---|---|---|")
     for name, base, new in cases:
-        t_base, t_new = _best_us(base), _best_us(new)
+        t_base, t_new = _best_us(base, 200), _best_us(new, 200)
         same = _same(np.asarray(base()), new())
         print(f"| {name} | {t_base:.1f} | {t_new:.1f} | {t_base / t_new:.2f}× | {same} |")
 
