@@ -116,6 +116,28 @@ def test_drive_solve_follows_the_grip_struts_without_solving(spec, system) -> No
     assert len(vectors) == 9  # the drive with bc again: solved once, then kept
 
 
+def test_strut_solve_from_its_column(system) -> None:  # noqa: ANN001
+    """``solve_strut(e, s)`` is ``K_t⁻¹ (s B_eᵀ)`` (against a dense solve) for a strut with a
+    column in ``Y`` (then without a solve) and for one without."""
+    Bf, S, k_s = system
+    rng = np.random.default_rng(11)
+    ft = FaceTangent(Bf, S, Counters(), max_rank=60, method="superlu")
+    assert ft.prepare(S) == 0
+    k = S.copy()
+    soft = rng.choice(S.size, 10, replace=False)
+    k[soft] = k_s[soft]
+    assert ft.prepare(k) is not None
+    Kd = _dense(Bf, k)
+    Bd = Bf.toarray()
+    member = int(soft[3])
+    other = int(np.setdiff1d(np.arange(S.size), ft.members)[0])
+    for e, scale, solves in ((member, -1.0, 0), (other, 1.0, 1), (member, 1.0, 0)):
+        before = ft.counters.n_solves
+        got = ft.solve_strut(e, scale)
+        assert ft.counters.n_solves - before == solves
+        assert _rel(got, np.linalg.solve(Kd, scale * Bd[e])) <= RTOL
+
+
 def test_refactor_when_the_rank_is_exceeded_and_unavailable_when_indefinite(system) -> None:  # noqa: ANN001
     Bf, S, k_s = system
     rng = np.random.default_rng(2)

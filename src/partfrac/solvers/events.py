@@ -954,8 +954,7 @@ class EventDriver:
                     P[j] = False
                     if face.prepare(tangent(P)) != 0:
                         return None
-                    col = np.asarray(self.Bf[[int(kinks[j])]].toarray()).ravel()
-                    w = face.solve(sig[j] * col)
+                    w = face.solve_strut(int(kinks[j]), float(sig[j]))
                     Bw = self._Bf_dot(w)[kinks]
                     dz = np.where(P, ck * sig * Bw, 0.0)
                     dz[j] = 1.0

@@ -1097,6 +1097,18 @@ class FaceTangent:
         self.counters.n_solves += 1
         return self._woodbury(self.F.solve(rhs))
 
+    def solve_strut(self, e: int, scale: float = 1.0) -> FloatArray:
+        """``K(k)⁻¹ (scale · B_eᵀ)`` for strut ``e`` and the ``k`` of the last :meth:`prepare`:
+        from ``e``'s column in ``Y`` where it has one (no solve), else one solve."""
+        assert self.F is not None
+        j = int(self.pos[e])
+        if j >= 0:
+            y = scale * self._Y[:, j]
+        else:
+            self.counters.n_solves += 1
+            y = self.F.solve(scale * np.asarray(self.Bf[[e]].toarray()).ravel())
+        return self._woodbury(y)
+
     def solve_drive(self, f_drive: FloatArray, bc: FloatArray | None = None) -> FloatArray:
         """``K_t⁻¹ (f_drive − Bfᵀ (k_t ∘ bc))`` (N per unit drive; ``bc`` the drive's strut
         rates, zero off :attr:`drive_struts`; none where None) for the ``k_t`` of the last
