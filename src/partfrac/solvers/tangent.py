@@ -788,10 +788,10 @@ class FaceTangent:
     while neither the factor nor the drive changes, and the grip struts that differ from
     the reference are carried by their columns (:meth:`solve_drive`), so an event costs
     the solve for the strut that changed branch and dense work of size n_free × |W|. Once
-    ``W`` outgrows
-    ``max_rank`` the current ``k_t`` is factored as the new reference; where that fails
-    (``K_t`` is not positive definite, as on a snapback) the tangent is unavailable for
-    :data:`FACE_COOLDOWN` increments (the driver counts them with :meth:`cool`).
+    ``W`` outgrows ``max_rank`` the current ``k_t`` is factored as the new reference; where
+    that fails (``K_t`` is not positive definite, as on a snapback) the tangent is
+    unavailable for :data:`FACE_COOLDOWN` increments (the driver counts them with
+    :meth:`cool`).
 
     A reference is factored by Cholesky; where the supernodal factorization breaks down on
     a positive definite but very ill-conditioned tangent, by the simplicial LDLᵀ
