@@ -137,6 +137,16 @@ def free_system(name: str = "2A", seed: int = 0) -> tuple[sp.csr_matrix, np.ndar
     return B[:, prob.free].tocsc().tocsr(), prob.law.S
 
 
+def prism_84(seed: int = 0) -> Particles:
+    """A 40 × 16 × 16 mm prism of spheres of 8, 5 and 3 mm (84 at seed 0): the small 3D
+    specimen of the unit tests."""
+    from partfrac.geometry import Gradation, pack_random
+
+    box = Box(np.array([40.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
+    return pack_random(box, grad, seed)
+
+
 def prism_800() -> Particles:
     """800 spheres of the 1A gradation in a box of the 1A proportions, seed 2."""
     from partfrac.geometry import Gradation, pack_random

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import prism_84
 
 import partfrac
-from partfrac.geometry import Box, Gradation, pack_random
 from partfrac.solvers import tangent
 from partfrac.solvers.events import EventDriver, SolverOptions
 from partfrac.solvers.tangent import Counters, FaceTangent
@@ -26,9 +26,7 @@ RTOL = 1e-8
 @pytest.fixture(scope="module")
 def spec():  # noqa: ANN201
     """A 40 × 16 × 16 mm prism (84 spheres of 8, 5 and 3 mm), as in test_tension_3d."""
-    box = Box(np.array([40.0, 16.0, 16.0]))
-    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
-    return partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
+    return partfrac.direct_tension(None, particles=prism_84(0))
 
 
 @pytest.fixture(scope="module")

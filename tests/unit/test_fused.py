@@ -26,10 +26,9 @@ import types
 
 import numpy as np
 import pytest
-from helpers import make_brittle, random_law, random_states
+from helpers import make_brittle, prism_84, random_law, random_states
 
 import partfrac
-from partfrac.geometry import Box, Gradation, pack_random
 from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import fused
 from partfrac.solvers.events import (
@@ -205,9 +204,7 @@ def _both(problem):  # noqa: ANN001, ANN202 - a Problem; two RunOutcomes
 @needs_numba
 def test_3d_run_with_the_kernels_is_the_numpy_run() -> None:
     """3D: the fast path (face tangents), the kink-space LCP where it misses."""
-    box = Box(np.array([40.0, 16.0, 16.0]))
-    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
-    spec = partfrac.direct_tension(None, particles=pack_random(box, grad, 1))
+    spec = partfrac.direct_tension(None, particles=prism_84(1))
     on, off = _both(spec.problem)
     assert on.status == "completed" and on.history.n_steps > 50
     _same_outcome(on, off)
@@ -260,9 +257,7 @@ def _network_products(dim: int, seed: int):  # noqa: ANN202 - a driver and its n
     """A driver with the compiled products on a small packing (``dim`` 2 or 3), gripped at
     both ends, so that rows of ``Bf`` lack the grips' columns."""
     if dim == 3:
-        box = Box(np.array([40.0, 16.0, 16.0]))
-        grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
-        spec = partfrac.direct_tension(None, particles=pack_random(box, grad, seed))
+        spec = partfrac.direct_tension(None, particles=prism_84(seed))
     else:
         spec = partfrac.direct_tension("1A", seed=seed)
     drv = EventDriver(spec.problem, SolverOptions(compiled="on"))
