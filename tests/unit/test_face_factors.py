@@ -148,6 +148,32 @@ def test_rank1_update_of_a_factor_equals_the_factor_of_the_updated_matrix() -> N
     assert chol_rank1(np.linalg.cholesky(M), x, alpha) is None
 
 
+def test_packed_drop_is_the_factor_of_the_matrix_without_the_index() -> None:
+    """Removing row and column k of M from its packed factor gives the factor of the smaller
+    matrix, for every position (first, inside, last), sizes 1 to 60 and conditions 5 and
+    1e6; the rows above k are copied, not recomputed."""
+    from partfrac.solvers.complementarity import _pack, _unpack, packed_drop
+
+    for n, cond, seed in ((1, 5.0, 0), (2, 5.0, 1), (7, 5.0, 2), (60, 5.0, 3), (60, 1e6, 4)):
+        M = _graded_spd(n, seed, cond)
+        ap = _pack(np.linalg.cholesky(M))
+        for k in sorted({0, 1 % n, n // 2, n - 1}):
+            out = packed_drop(ap, n, k)
+            assert out.shape == ((n - 1) * n // 2,)
+            keep = np.r_[0:k, k + 1 : n]
+            Mk = M[np.ix_(keep, keep)]
+            if n == 1:
+                continue
+            L = _unpack(out, n - 1)
+            assert np.array_equal(out[: k * (k + 1) // 2], ap[: k * (k + 1) // 2])
+            # backward stable (rotations): L Lᵀ reproduces the matrix to ~n ε of its norm,
+            # and the factor agrees with a fresh one to ~ε times the condition (a factor of
+            # a matrix of condition c is determined to about c ε), as for chol_rank1 below
+            assert np.abs(L @ L.T - Mk).max() <= 50 * n * 2.2e-16 * np.abs(Mk).max()
+            ref = np.linalg.cholesky(Mk)
+            assert np.abs(L - ref).max() <= 10 * cond * 2.2e-16 * np.abs(ref).max()
+
+
 def test_a_face_losing_indices_drops_them_from_the_kept_factor(monkeypatch) -> None:  # noqa: ANN001
     from partfrac.solvers import complementarity
 
@@ -185,7 +211,7 @@ def test_a_kept_factor_follows_rank1_changes_of_g(monkeypatch) -> None:  # noqa:
     from partfrac.solvers import complementarity
     from partfrac.solvers.complementarity import GUpdate
 
-    monkeypatch.setattr(complementarity, "DROP_MIN", 0)
+    monkeypatch.setattr(complementarity, "UPDATE_MIN", 0)
     rng = np.random.default_rng(11)
     n = 40
     G = _graded_spd(n, 6, 50.0) * 1e-3  # compliances

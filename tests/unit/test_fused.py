@@ -322,3 +322,49 @@ def test_strut_products_refuse_other_matrices() -> None:
     assert build(drv.Bf, drv.BfT, *args, np.arange(net.n_dof)) is None  # not B's columns
     drv2, net2 = _network_products(2, 0)  # 2D: scipy's products
     assert drv2.fused is not None and drv2._pB is None and drv2._pBf is None
+
+
+@needs_numba
+def test_packed_drop_is_numpys_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled drop of an index from a packed LCP face factor gives the numpy form's
+    bits (two rows at a time, odd and even trailing sizes, every kind of position), and a
+    face factor cache dropping indices with either solves alike bit for bit."""
+    from partfrac.solvers import complementarity as cm
+
+    drop = fused.packed_drop()
+    assert drop is not None
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 8, 9, 75):
+        A = rng.standard_normal((n, n))
+        ap = cm._pack(np.linalg.cholesky(A @ A.T + n * np.eye(n)))
+        for k in range(n) if n < 10 else (0, 1, 36, 37, 73, 74):
+            assert _same(drop(ap, n, k), cm.packed_drop(ap, n, k)), (n, k)
+    with pytest.raises(ValueError, match=r"k: expected an index in \[0, 3\), got 3"):
+        drop(np.ones(6), 3, 3)
+    monkeypatch.setattr(cm, "DROP_MIN", 0)  # dropped however small the face
+    n = 60
+    A = rng.standard_normal((n, n))
+    M = A @ A.T / n + np.eye(n)
+    b = rng.standard_normal(n)
+    ids = np.arange(n, dtype=np.int64)
+    out = []
+    for faces in (cm.FaceFactors(), cm.FaceFactors(drop)):
+        faces.bind(b"k", ids, np.ones(n))
+        faces.factor_solve(M, np.arange(50, dtype=np.int64), b[:50])
+        faces.bind(b"k", ids, np.ones(n))
+        A2 = np.setdiff1d(np.arange(52, dtype=np.int64), [0, 20, 49])  # three lost, two new
+        x, _ = faces.factor_solve(M, A2, b[A2])
+        assert faces.n_fresh == 1 and faces.n_dropped == 3 and faces.n_grown == 1
+        out.append((x, faces.ap[: A2.size * (A2.size + 1) // 2].copy()))
+    assert _same(out[0][0], out[1][0]) and _same(out[0][1], out[1][1])
+
+
+def test_the_driver_drops_face_indices_by_the_compiled_form_with_the_passes() -> None:
+    from partfrac.solvers import complementarity as cm
+
+    prob = partfrac.direct_tension(None, particles=prism_84(1)).problem
+    off = EventDriver(prob, SolverOptions(compiled="off"))
+    assert off.faces._packed_drop is cm.packed_drop
+    if fused.available():
+        on = EventDriver(prob, SolverOptions(compiled="on"))
+        assert on.faces._packed_drop is not cm.packed_drop

@@ -23,9 +23,11 @@ RTOL_G = 1e-8
 @pytest.fixture(autouse=True)
 def operator_kinks(monkeypatch: pytest.MonkeyPatch) -> None:
     """Kink matrices as operators even for these few kinks (dense up to DENSE_KINKS), and
-    the LCP face factors shrunk and carried over changes of G however small (DROP_MIN)."""
+    the LCP face factors shrunk and carried over changes of G however small (DROP_MIN,
+    UPDATE_MIN)."""
     monkeypatch.setattr(tangent, "DENSE_KINKS", 0)
     monkeypatch.setattr(complementarity, "DROP_MIN", 0)
+    monkeypatch.setattr(complementarity, "UPDATE_MIN", 0)
 
 
 @pytest.fixture(scope="module")

@@ -284,3 +284,60 @@ def strut_tdot(cols, n, sign, p, f):  # type: ignore[no-untyped-def]
             c = cols[e, 3 + k]
             if c >= 0:
                 f[c] += (-s0 * n[e, k]) * pe
+
+
+@_jit
+def packed_drop(ap, n, k, out):  # type: ignore[no-untyped-def]
+    """``complementarity.packed_drop`` into ``out`` ((n − 1) n / 2 values): the packed rows
+    of ``L`` without row and column ``k``, the trailing block updated by the rotations of
+    columns k+1 … row by row. Row ``i`` applies the rotations of the columns before its
+    diagonal in order (``l ← (l + s x)/c``, ``x ← c x − s l``), then makes its own; each
+    entry sees the operations of the numpy form (which goes column by column) in the same
+    order, hence the same bits. Two rows at a time (the second finishes with the first's
+    rotation): the chain through ``x`` of one row is latency-bound, two interleave (2×)."""
+    h = k * (k + 1) // 2
+    out[:h] = ap[:h]
+    m = n - k - 1
+    c = np.empty(m)
+    s = np.empty(m)
+    r = 0
+    while r < m:
+        i = k + 1 + r
+        src = i * (i + 1) // 2  # row i of L in ap
+        dst = (i - 1) * i // 2  # row i − 1 of the result in out
+        out[dst : dst + k] = ap[src : src + k]
+        x1 = ap[src + k]
+        if r + 1 < m:
+            src2, dst2 = src + i + 1, dst + i  # the next row
+            out[dst2 : dst2 + k] = ap[src2 : src2 + k]
+            x2 = ap[src2 + k]
+            for p in range(r):
+                cp, sp = c[p], s[p]
+                l1 = (ap[src + k + 1 + p] + sp * x1) / cp
+                l2 = (ap[src2 + k + 1 + p] + sp * x2) / cp
+                x1 = cp * x1 - sp * l1
+                x2 = cp * x2 - sp * l2
+                out[dst + k + p] = l1
+                out[dst2 + k + p] = l2
+            d = ap[src + i]
+            rr = np.sqrt(d * d + x1 * x1)
+            c[r], s[r] = rr / d, x1 / d
+            out[dst + k + r] = rr
+            l2 = (ap[src2 + k + 1 + r] + s[r] * x2) / c[r]
+            x2 = c[r] * x2 - s[r] * l2
+            out[dst2 + k + r] = l2
+            d = ap[src2 + i + 1]
+            rr = np.sqrt(d * d + x2 * x2)
+            c[r + 1], s[r + 1] = rr / d, x2 / d
+            out[dst2 + k + r + 1] = rr
+            r += 2
+        else:
+            for p in range(r):
+                l1 = (ap[src + k + 1 + p] + s[p] * x1) / c[p]
+                x1 = c[p] * x1 - s[p] * l1
+                out[dst + k + p] = l1
+            d = ap[src + i]
+            rr = np.sqrt(d * d + x1 * x1)
+            c[r], s[r] = rr / d, x1 / d
+            out[dst + k + r] = rr
+            r += 1

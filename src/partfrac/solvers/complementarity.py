@@ -28,7 +28,7 @@ array).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -170,13 +170,21 @@ def _chol_factor_solve(M: FloatArray, b: FloatArray) -> tuple[FloatArray, Any] |
 #: A cached face grows by bordering by at most this many indices at a time; a larger change
 #: refactors.
 GROW_MAX = 8
-#: A cached face loses at most this many indices at a time by rank-1 updates of its
-#: trailing block (:func:`chol_rank1`); more refactors.
+#: A cached face loses at most this many indices at a time (:func:`packed_drop`, one index
+#: after the other); more refactors.
 DROP_MAX = 4
-#: ... and only from this many rows on: below, a fresh ``potrf`` is as fast (measured on
-#: this machine: 10 ms both at 650 rows; 0.28 s against 0.38 s at 3 000, 1.0 against 2.8 s
-#: at 6 500).
-DROP_MIN = 1000
+#: ... and only from this many rows on: below, a fresh ``potrf`` of the face (gathered and
+#: packed) is about as fast as the numpy form of :func:`packed_drop` (``benchmarks/
+#: face_drop.py``, session 18, the first / the middle index removed: 3.8 / 1.8 ms against
+#: 2.9 ms at 500 rows, 6.2 / 2.9 against 6.9 at 720, 39 / 16 against 114 at 2 000). The
+#: compiled form is 5–11× faster than the numpy one; both follow the same rule, so that a
+#: run gives the same bits with and without numba.
+DROP_MIN = 500
+#: A cached face follows a change of ``G`` by :func:`chol_rank1` terms only from this many
+#: rows on (below, a fresh ``potrf`` is as fast: 10 ms both at 650 rows; 0.28 s against
+#: 0.38 s at 3 000, 1.0 against 2.8 s at 6 500; measured before session 18, when the drops
+#: used :func:`chol_rank1` too and shared this bound).
+UPDATE_MIN = 1000
 
 
 def chol_rank1(L: FloatArray, x: FloatArray, alpha: float) -> FloatArray | None:
@@ -208,6 +216,39 @@ def chol_rank1(L: FloatArray, x: FloatArray, alpha: float) -> FloatArray | None:
     out = L * d[None, :]
     out += S * beta[None, :]
     return out  # type: ignore[no-any-return]
+
+
+def packed_drop(ap: FloatArray, n: int, k: int) -> FloatArray:
+    """The factor ``L`` of ``M`` (``n`` rows packed one after the other, see
+    :class:`PackedFace`) without row and column ``k`` of ``M``, packed likewise (a new array).
+
+    Deleting row and column k of ``M = L Lᵀ`` leaves ``L`` unchanged above row k and, below
+    it, ``L`` without column k except that the trailing block ``L₃₃`` becomes the factor of
+    ``L₃₃ L₃₃ᵀ + x xᵀ``, ``x = l₃₂`` (column k below the diagonal): a positive rank-1 update,
+    always definite. It is done by the rotations of the classical algorithm: column by
+    column, ``r = √(l_pp² + x_p²)``, ``c = r/l_pp``, ``s = x_p/l_pp``, then below the
+    diagonal ``l ← (l + s x)/c`` and ``x ← c x − s l`` (O((n − k)²) flops, against O(n³)
+    for a fresh factor). This is the numpy form, a loop over the trailing columns; the
+    compiled one (:func:`partfrac.solvers.fused.packed_drop`) goes row by row, with each
+    entry's operations in the same order, so the two give the same bits."""
+    m = n - k - 1
+    start, end = k * (k + 1) // 2, n * (n + 1) // 2
+    R = np.zeros((m, n))  # rows k+1 … n-1 of L
+    R[np.tri(n, dtype=bool)[k + 1 :]] = ap[start + k + 1 : end]
+    x = R[:, k].copy()
+    T = R[:, k + 1 :]
+    for p in range(m):
+        d, xp = T[p, p], x[p]
+        r = np.sqrt(d * d + xp * xp)
+        c, s = r / d, xp / d
+        T[p, p] = r
+        col, xs = T[p + 1 :, p], x[p + 1 :]
+        col += s * xs
+        col /= c
+        xs *= c
+        xs -= s * col
+    R[:, k:-1] = T  # the trailing columns move one left over column k
+    return np.concatenate([ap[:start], R[:, :-1][np.tri(n - 1, dtype=bool)[k:]]])
 
 
 def _unpack(ap: FloatArray, n: int) -> FloatArray:
@@ -260,6 +301,9 @@ class FaceFactors:
     two, and the face of the next increment is the last one plus the strut that just reached
     its strength. Refactoring ``M_AA`` costs O(q³) per event (q ≈ 10³ softening struts in
     3D); appending a row to its factor, ``l = L⁻¹ m_Pj``, ``d = √(m_jj − lᵀl)``, costs O(q²).
+    A face that loses a few indices (at most :data:`DROP_MAX`, from :data:`DROP_MIN` rows on)
+    keeps its factor too, without them (:func:`packed_drop`, O(q²) per index); ``drop`` is a
+    compiled form of it (the driver passes numba's where its compiled passes run).
 
     Rows are identified across increments by strut ids, and a cached row is valid while the
     caller's ``key`` (bytes that fix the entries of ``G`` between strut ids: a digest of the
@@ -271,7 +315,10 @@ class FaceFactors:
     uninterrupted one bit for bit.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, drop: Callable[[FloatArray, int, int], FloatArray] | None = None) -> None:
+        #: removes one index from the packed factor (:func:`packed_drop` or its compiled
+        #: form, which gives the same bits)
+        self._packed_drop = packed_drop if drop is None else drop
         self.reset()
         self.n_fresh = 0
         self.n_grown = 0
@@ -335,9 +382,9 @@ class FaceFactors:
         """Follow a change of ``G`` by rank-1 terms, ``G' = G − Σ g gᵀ/γ``: the face block
         becomes ``M'_PP = M_PP + Σ (σ_P g_P)(σ_P g_P)ᵀ/γ`` (``σ`` the signs of the marks),
         one :func:`chol_rank1` of the factor per term (O(q²) instead of O(q³)). False where
-        it does not apply (another starting key, a face below :data:`DROP_MIN` rows) or the
+        it does not apply (another starting key, a face below :data:`UPDATE_MIN` rows) or the
         updated block is not positive definite."""
-        if update is None or update.key_from != self.key or self.ids.size < DROP_MIN:
+        if update is None or update.key_from != self.key or self.ids.size < UPDATE_MIN:
             return False
         n = self.ids.size
         L = _unpack(self.ap, n)
@@ -372,24 +419,16 @@ class FaceFactors:
         return out
 
     def _drop(self, lost: NDArray[np.int64]) -> None:
-        """Remove the cached order's positions ``lost`` from the factor: deleting row and
-        column k of ``M_PP`` leaves ``L`` without them except that the trailing block takes
-        the rank-1 update ``L₃₃ L₃₃ᵀ + l₃₂ l₃₂ᵀ`` (positive: always definite). Only the packed
-        rows after k are touched (they are one contiguous segment)."""
+        """Remove the cached order's positions ``lost`` from the factor (:func:`packed_drop`
+        or the compiled form given to the constructor, one index after the other, the last
+        first: the others keep their place)."""
         assert self.rows is not None
         kept = np.ones(self.rows.size, dtype=bool)
         kept[lost] = False
         ap, n = self.ap, self.rows.size
-        for k in np.sort(lost)[::-1]:  # the few lost indices, last first (the rest keep place)
-            start, end = k * (k + 1) // 2, n * (n + 1) // 2
-            m = n - k - 1
-            R = np.zeros((m, n))  # rows k+1 … n-1 of L
-            R[np.tri(n, dtype=bool)[k + 1 :]] = ap[start + k + 1 : end]
-            T = chol_rank1(R[:, k + 1 :], R[:, k].copy(), 1.0)
-            assert T is not None  # a positive update
-            R[:, k:-1] = T  # the trailing columns move one left over column k
-            # a new buffer: faces handed out before (PackedFace) keep solving with theirs
-            ap = np.concatenate([ap[:start], R[:, :-1][np.tri(n - 1, dtype=bool)[k:]]])
+        for k in np.sort(lost)[::-1]:
+            # a new buffer each time: faces handed out before (PackedFace) keep theirs
+            ap = self._packed_drop(ap, n, int(k))
             n -= 1
         self.ap = ap
         self.rows = self.rows[kept]

@@ -56,6 +56,7 @@ from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
 from partfrac.solvers.fused import COMPILED_MODES, FusedPasses, StrutProducts
 from partfrac.solvers.fused import available as fused_available
+from partfrac.solvers.fused import packed_drop as fused_packed_drop
 from partfrac.solvers.fused import wanted as fused_wanted
 from partfrac.solvers.linear import (
     SingularStiffnessError,
@@ -447,8 +448,6 @@ class EventDriver:
         self.n_face_unstable = 0  # of the fast ones, unstable forward branches taken
         self.face_skip = 0  # increments left before the fast path is tried again
         self.face_backoff = 1  # the next skip after a miss (doubled per miss in a row)
-        #: LCP face factors kept across increments (saved in checkpoints)
-        self.faces = complementarity.FaceFactors()
         self.eta = 1e-9 * law.d_p  # kink tolerance per strut, mm
         self._two_eta = 2.0 * self.eta
         # the bands of _update_kappa, mm (the same values as computed there each step)
@@ -461,6 +460,11 @@ class EventDriver:
             FusedPasses(law, self._two_eta, self._d_f_band, self._d_p_band)
             if fused_wanted(self.options.compiled, law.n_struts)
             else None
+        )
+        #: LCP face factors kept across increments (saved in checkpoints); with the compiled
+        #: passes, indices leave them by the compiled drop (the same bits as numpy's)
+        self.faces = complementarity.FaceFactors(
+            fused_packed_drop() if self.fused is not None else None
         )
         #: with the compiled passes, the hot products with ``B``, ``Bf`` and ``Bfᵀ`` as
         #: compiled loops over the struts (the same bits as scipy's; None: scipy's)

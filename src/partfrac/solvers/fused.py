@@ -20,6 +20,7 @@ dependency, in ``partfrac[fast]`` beside CHOLMOD.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from types import ModuleType
 
 import numpy as np
@@ -247,3 +248,22 @@ class StrutProducts:
         f = np.empty(self.shape[1])
         self._k.strut_tdot(self.cols, self.n, self.sign, np.ascontiguousarray(p, np.float64), f)
         return f
+
+
+def packed_drop() -> Callable[[FloatArray, int, int], FloatArray] | None:
+    """The compiled form of :func:`partfrac.solvers.complementarity.packed_drop` (the same
+    bits, 5–11× faster at 500–2 000 rows: ``benchmarks/face_drop.py``), or None where
+    numba is absent."""
+    mod = _module()
+    if mod is None:
+        return None
+    kernel = mod.packed_drop
+
+    def drop(ap: FloatArray, n: int, k: int) -> FloatArray:
+        if not 0 <= k < n:
+            raise ValueError(f"k: expected an index in [0, {n}), got {k}")
+        out = np.empty((n - 1) * n // 2)
+        kernel(np.ascontiguousarray(ap, dtype=np.float64), int(n), int(k), out)
+        return out
+
+    return drop
