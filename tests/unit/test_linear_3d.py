@@ -110,3 +110,35 @@ def test_whitening_maps_the_stiffness_to_the_identity(stiffness_3d) -> None:  # 
 def test_whitening_needs_a_positive_definite_matrix() -> None:
     K = sp.csc_matrix(np.diag([2.0, -1.0, 3.0]))
     assert linear.whitening(K) is None  # indefinite (or no CHOLMOD): None, the caller's cue
+
+
+@pytest.mark.skipif(not linear.cholmod_available(), reason="needs CHOLMOD (scikit-sparse)")
+def test_many_columns_are_solved_in_blocks(stiffness_3d, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: ANN001
+    """A multi-column CHOLMOD solve is split into blocks of SOLVE_BLOCK_BYTES (blocks that
+    divide the columns and blocks that do not; a block at least as wide as the columns is
+    one solve), for the Cholesky and the LDLᵀ factor, and gives the unsplit solve's values
+    to round-off: CHOLMOD sums in an order that depends on how many columns it solves at
+    once (blocks of 4 in the simplicial solve, BLAS-3 in the supernodal one), so both are
+    backward-stable solves with one factor and differ by at most ≈ 2 cond(K) ε of the
+    solution (cond ≈ 10⁴ here, see the whitening test: 4.4e-12; 10× margin)."""
+    K, _ = stiffness_3d
+    n = K.shape[0]
+    B = np.random.default_rng(4).standard_normal((n, 23))
+    calls: list[int] = []
+
+    def counted(inner):  # noqa: ANN001, ANN202 - a solve; the same, counting its columns
+        return lambda b: calls.append(b.shape[1] if b.ndim == 2 else 1) or inner(b)
+
+    for F in (linear.factorize(K, "cholmod"), linear.factorize_indefinite(K)):
+        whole = F.solve(B)
+        monkeypatch.setattr(F, "_solve", counted(F._solve))
+        for cols, sizes in ((5, [5, 5, 5, 5, 3]), (23, [23]), (100, [23])):
+            calls.clear()
+            monkeypatch.setattr(linear, "SOLVE_BLOCK_BYTES", 8 * n * cols)
+            out = F.solve(B)
+            assert calls == sizes
+            assert out.shape == B.shape
+            assert np.abs(out - whole).max() <= 4.4e-11 * np.abs(whole).max()
+        calls.clear()
+        F.solve(B[:, 0])  # one vector: one solve
+        assert calls == [1]
