@@ -57,6 +57,28 @@ def test_split_law_equals_the_law_bit_for_bit(unloading: str) -> None:
         assert np.array_equal(split.tangent(br, kappa), law.tangent(br, kappa))
 
 
+def test_indices_are_the_rest_and_a_changed_set_rebuilds_the_subset_later() -> None:
+    """``indices`` lists the damaged or brittle struts (the array kept while the set is the
+    same); where it sees a new set first, the subset law is built at the next evaluation,
+    for that set (the forces stay the law's)."""
+    rng = np.random.default_rng(5)
+    law = _law("parallel", rng)
+    split = SplitLaw(law)
+    delta, kappa = _states_of(law, rng)
+    want = np.flatnonzero((kappa > law.d_p) | law.snapback)
+    idx = split.indices(kappa)
+    assert np.array_equal(idx, want) and split.indices(kappa) is idx
+    assert np.array_equal(split.force(delta, kappa), law.force(delta, kappa))
+    _, sub = split.rest(kappa)
+    assert split.rest(kappa)[1] is sub  # kept
+    virgin = np.flatnonzero((kappa == law.d_p) & ~law.snapback)
+    kappa[virgin[0]] = 0.5 * (law.d_p[virgin[0]] + law.d_f[virgin[0]])
+    new = split.indices(kappa)
+    assert np.array_equal(new, np.sort(np.append(want, virgin[0])))
+    assert np.array_equal(split.force(delta, kappa), law.force(delta, kappa))
+    assert split.rest(kappa)[1] is not sub and split.rest(kappa)[1].n_struts == new.size
+
+
 @pytest.mark.parametrize("elastic", [False, True])
 def test_subset_holds_the_struts_arrays_and_the_laws_scalars(elastic: bool) -> None:
     """``StrutLaw.subset`` (built field by field) against ``dataclasses.replace`` with every

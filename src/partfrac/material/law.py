@@ -412,8 +412,9 @@ class SplitLaw:
         self._idx: IntArray | None = None
         self._sub: StrutLaw | None = None
 
-    def rest(self, kappa: FloatArray) -> tuple[IntArray, StrutLaw]:
-        """``(idx, law.subset(idx))`` for the struts that are damaged or brittle at ``κ``."""
+    def indices(self, kappa: FloatArray) -> IntArray:
+        """The struts that are damaged or brittle at ``κ`` (sorted; the array kept while the
+        set is the same)."""
         mask = kappa > self.law.d_p
         if self.brittle is not None:
             mask |= self.brittle
@@ -421,10 +422,16 @@ class SplitLaw:
         # the same set as before if it holds every strut it held and no more (a count and a
         # gather, where listing the set again took a pass of flatnonzero each call)
         if old is not None and int(np.count_nonzero(mask)) == old.size and mask[old].all():
-            assert self._sub is not None  # set together with _idx
-            return old, self._sub
-        idx = np.flatnonzero(mask)
-        self._idx, self._sub = idx, self.law.subset(idx)
+            return old
+        self._idx, self._sub = np.flatnonzero(mask), None
+        return self._idx
+
+    def rest(self, kappa: FloatArray) -> tuple[IntArray, StrutLaw]:
+        """``(idx, law.subset(idx))`` for the struts that are damaged or brittle at ``κ``
+        (:meth:`indices`; the subset built once per set, where it is asked for)."""
+        idx = self.indices(kappa)
+        if self._sub is None:
+            self._sub = self.law.subset(idx)
         return idx, self._sub
 
     def tangent(self, branch: NDArray[np.int8], kappa: FloatArray) -> FloatArray:

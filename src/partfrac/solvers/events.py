@@ -1517,7 +1517,7 @@ class EventDriver:
         W = st.W
         err = (W - E - D - st.W_jump) / max(abs(W), 1e-300) if W > 0 else 0.0
         # a virgin strut is elastic (see _classify): the others counted, the virgin added
-        idx, _ = self.split.rest(st.kappa)
+        idx = self.split.indices(st.kappa)  # (the subset law is not needed here)
         counts = np.bincount(st.states[idx], minlength=len(StrutState))
         counts[StrutState.ELASTIC] += st.states.size - idx.size
         return st.history.append(
