@@ -97,8 +97,9 @@ def warm_up() -> None:
     on): a 40 × 16 × 16 mm prism run to its end with them forced on. Run for each version,
     one after the other, before the timed pair: else a fresh worktree's base compiles its
     kernels inside its timed run (≈ 4 s, 3 % of the 8 000-sphere run) and the new code,
-    whose cache is warm, gains that much for nothing (session 16 measured so). Nothing to
-    do for code before session 14 or without numba."""
+    whose cache is warm, gains that much for nothing (session 16 measured so); then the
+    kernels the prism does not reach (the LCP face factor's drop). Nothing to do for code
+    before session 14 or without numba."""
     import numpy as np
 
     import partfrac
@@ -113,6 +114,15 @@ def warm_up() -> None:
     box = Box(np.array([40.0, 16.0, 16.0]))
     grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
     partfrac.run(partfrac.direct_tension(None, particles=pack_random(box, grad, 0)), compiled="on")
+    # kernels the prism does not reach: the LCP face factor's drop (session 18 on) works on
+    # faces of ≥ 500 rows, which only a snapback of a large run has
+    try:
+        from partfrac.solvers.fused import packed_drop
+    except ImportError:  # before session 18
+        return
+    drop = packed_drop()
+    if drop is not None:
+        drop(np.array([1.0, 0.5, 1.0]), 2, 0)
 
 
 def warm(env: dict[str, str] | None = None) -> None:
