@@ -765,9 +765,10 @@ FACE_COLUMN_BYTES = 2**30
 #: solved in the same multi-column solve, for the struts the driver expects to join next
 #: (:meth:`FaceTangent.expect`: the nearest events). A batch of 16 costs 1.2 ms a column on
 #: the 20 600-DOF factor of 8 000 spheres against 3.9 ms for one alone (measured here); 0
-#: turns it off. 16 until session 18; the whole 8 000-sphere run, side by side with 16:
-#: 6 1.02× slower (session 16), 32 1.026× and 1.024× faster (two runs), 64 1.017× slower.
-FACE_PREFETCH = 32
+#: turns it off. The whole 8 000-sphere run side by side: 6 1.02× slower than 16 (session
+#: 16); 32 1.049× and 1.024× slower (session 18, two runs; two earlier runs that seemed to
+#: favour 32 had the base compile a kernel inside its timed run, see BENCHMARKS.md).
+FACE_PREFETCH = 16
 
 
 class FaceTangent:
