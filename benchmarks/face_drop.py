@@ -27,25 +27,18 @@ Run::
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
+from fused_kernels import _best_us, _same  # a sibling: the same timing and bit comparison
 
 from partfrac.solvers import fused
 from partfrac.solvers.complementarity import _pack, _unpack, chol_rank1, packed_drop
 
 
-def _best_ms(f: Callable[[], Any], reps: int = 7) -> float:
-    f()
-    best = np.inf
-    for _ in range(reps):
-        t = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t)
-    return 1e3 * best
+def _best_ms(f) -> float:  # noqa: ANN001 - a callable
+    """The best of 7 single calls, ms (``fused_kernels._best_us`` with one call a batch)."""
+    return 1e-3 * _best_us(f, 1)
 
 
 def _fresh(M: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -91,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
             err = float(np.abs(_unpack(out, n - 1) - ref).max() / np.abs(ref).max())
             if compiled is not None:
                 t_c = _best_ms(lambda: compiled(ap, n, k))  # noqa: B023
-                same = str(np.array_equal(out.view(np.int64), compiled(ap, n, k).view(np.int64)))
+                same = str(_same(out, compiled(ap, n, k)))
                 c_cols = f"{t_c:.3f} | {t_fresh / t_np:.2f}× | {t_fresh / t_c:.1f}× | {same}"
             else:
                 c_cols = f"– | {t_fresh / t_np:.2f}× | – | –"
