@@ -41,19 +41,10 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
-from columns_ahead_3d import add_specimen_arguments, spec_of  # a sibling script
+from column_reach_3d import _best_ms  # sibling scripts: the fastest of n calls, ms
+from columns_ahead_3d import add_specimen_arguments, spec_of
 
 BATCHES = (1, 2, 3, 4, 5, 6, 8, 12, 16, 17, 24, 32, 64)
-
-
-def _best_ms(f: Any, reps: int = 15) -> float:
-    """The fastest of ``reps`` calls of ``f``, ms (the least disturbed by the machine)."""
-    t = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        f()
-        t.append(time.perf_counter() - t0)
-    return 1e3 * min(t)
 
 
 def per_call(K: Any, Bf: Any) -> tuple[dict[int, dict[str, float]], float, float]:
