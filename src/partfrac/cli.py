@@ -1014,7 +1014,12 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     """Build the specimen of a tension configuration (and read the checkpoint to resume);
     the job runs it and writes every file."""
     import partfrac
-    from partfrac.io.checkpoint import CheckpointWriter, problem_fingerprint, read_checkpoint
+    from partfrac.io.checkpoint import (
+        CheckpointWriter,
+        problem_fingerprint,
+        read_checkpoint,
+        remove_checkpoint,
+    )
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import inside, write_run
     from partfrac.solvers.events import SolverOptions
@@ -1044,7 +1049,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     def job() -> int:
         out.mkdir(parents=True, exist_ok=True)
         if state is None:
-            checkpoint_path.unlink(missing_ok=True)  # a stale one from an earlier run
+            remove_checkpoint(checkpoint_path)  # a stale one from an earlier run
         _write_config(cfg)
         writer = CheckpointWriter(checkpoint_path, {"config": config, "fingerprint": fingerprint})
         start = 0 if state is None else state.history.n_steps - 1
@@ -1078,7 +1083,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
             config=config,
         )
         if not output["keep_checkpoint"]:
-            checkpoint_path.unlink(missing_ok=True)
+            remove_checkpoint(checkpoint_path)
         if not quiet:
             print(_run_report(result, out, resumed_from=None if state is None else start))
         if result.status != "completed":

@@ -3,6 +3,7 @@ files that would need unpickling, corrupt or foreign files are refused; writes a
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 from pathlib import Path
@@ -172,7 +173,9 @@ def test_a_failed_write_leaves_the_previous_checkpoint(
     with pytest.raises(KeyboardInterrupt):
         write_checkpoint(path, state)
     assert path.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz"]  # no temp files
+    # no temp files: the checkpoint and the writer's folder of snapshots only
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz", "checkpoint.snapshots"]
+    assert all(p.name.startswith("step_") for p in (tmp_path / "checkpoint.snapshots").iterdir())
     assert read_checkpoint(path).step == 10
     assert os.access(path, os.R_OK)
 
@@ -197,3 +200,61 @@ def test_a_checkpoint_without_the_newer_fields_is_read_with_their_defaults(
     assert resumed.status == full.status == "completed"
     # without the saved face factor the first increment factors afresh: round-off only
     assert abs(resumed.peak_load - full.peak_load) <= 1e-9 * full.peak_load
+
+
+def test_the_writer_writes_each_kept_snapshot_once(tmp_path: Path, spec_2a: Specimen) -> None:
+    """The kept snapshots go to files of their own beside the checkpoint, each written once
+    (the same inode and time while it stays kept), the checkpoint naming exactly the files
+    of the snapshots kept; those dropped when the keeper doubles its stride are removed; the
+    run read back from the last checkpoint equals the uninterrupted one."""
+    path = tmp_path / "checkpoint.npz"
+    folder = ckpt.snapshot_folder(path)
+    writer = CheckpointWriter(path, {"fingerprint": problem_fingerprint(spec_2a.problem)})
+    seen: dict[str, tuple[int, int]] = {}  # file → (inode, mtime) when first seen
+    rewritten: list[str] = []
+    named: list[list[str]] = []
+
+    def hook(state) -> None:
+        writer(state)
+        with np.load(path, allow_pickle=False) as npz:
+            assert not [k for k in npz.files if k.startswith("kept.")]
+            files = json.loads(str(npz["meta"]))["snapshots"]["files"]
+        named.append(sorted(files))
+        assert sorted(p.name for p in folder.iterdir()) == sorted(files)
+        assert len(files) == len(state.snapshots.kept)
+        for f in files:
+            st = (folder / f).stat()
+            key = (st.st_ino, st.st_mtime_ns)
+            if seen.setdefault(f, key) != key:
+                rewritten.append(f)
+
+    full = partfrac.run(spec_2a, checkpoint=hook, checkpoint_every=3, snapshot_limit=6)
+    assert len(named) >= 10 and not rewritten
+    dropped = set(named[0]) - set(named[-1])
+    assert dropped and not any((folder / f).exists() for f in dropped)  # the stride doubled
+    # a new writer (as after a resume) finds the files there and leaves them as they are
+    before = {p.name: p.stat().st_ino for p in folder.iterdir()}
+    CheckpointWriter(path)(read_checkpoint(path).state)
+    assert {p.name: p.stat().st_ino for p in folder.iterdir()} == before
+    resumed = partfrac.run(spec_2a, resume=read_checkpoint(path, spec_2a.problem).state)
+    assert [s.step for s in resumed.history.snapshots] == [s.step for s in full.history.snapshots]
+    same_result(resumed, full)
+
+
+def test_a_missing_or_altered_snapshot_file_is_refused(tmp_path: Path, spec_2a: Specimen) -> None:
+    path = tmp_path / "checkpoint.npz"
+    interrupted(spec_2a, path, at_step=10)
+    files = sorted(ckpt.snapshot_folder(path).glob("step_*.npz"))
+    assert len(files) >= 2
+    first, second = files[0], files[1]
+    keep = first.read_bytes()
+    first.write_bytes(second.read_bytes())  # another snapshot's arrays under its name
+    with pytest.raises(CheckpointError, match=f"{first.name}: the snapshot file does not match"):
+        read_checkpoint(path)
+    first.unlink()
+    with pytest.raises(CheckpointError, match=f"the snapshot file .*{first.name} is missing"):
+        read_checkpoint(path)
+    first.write_bytes(keep)
+    assert read_checkpoint(path).step == 10
+    ckpt.remove_checkpoint(path)
+    assert not path.exists() and not ckpt.snapshot_folder(path).exists()

@@ -29,6 +29,7 @@ def test_the_tension_example(tmp_path: Path, capsys: pytest.CaptureFixture[str])
         assert (out / name).is_file(), name
     assert (out / "vtk" / "run.pvd").is_file() and list((out / "vtk").glob("step_*.vtu"))
     assert not (out / "checkpoint.npz").exists()
+    assert not (out / "checkpoint.snapshots").exists()  # nor its folder of snapshots
     captured = capsys.readouterr()
     assert "peak load" in captured.out
     assert captured.err == ""  # no progress display when stderr is not a terminal
@@ -118,6 +119,7 @@ def test_resume_refuses_what_it_cannot_resume(
     assert main(["run", str(case), "--quiet"]) == 0
     kept = tmp_path / "kept"
     assert (kept / "checkpoint.npz").is_file()
+    assert list((kept / "checkpoint.snapshots").glob("step_*.npz"))  # kept with it
     assert main(["run", "--resume", str(kept), "--quiet"]) == 0  # finished: files rewritten
     text = (kept / "config.toml").read_text().replace("G_f = 0.024", "G_f = 0.03")
     (kept / "config.toml").write_text(text)

@@ -13,6 +13,15 @@ Writing is atomic: the file is written to a temporary name in the same directory
 disk, then moved over the previous checkpoint with :func:`os.replace`, so a run killed in
 the middle of a write leaves the previous checkpoint intact.
 
+The kept field snapshots do not change once taken, and in a large run they are most of the
+state (on 3D 2A, 126 snapshots of 113 512 struts: 420 of 460 MB). :class:`CheckpointWriter`
+therefore writes each of them once, to its own file in a folder beside the checkpoint
+(``checkpoint.snapshots/step_<step>_<digest>.npz``, atomic like the checkpoint, the digest of
+its arrays in the name), and the checkpoint names the files it needs with their digests;
+files no checkpoint needs any more are removed after the checkpoint has been replaced. A
+reader checks every file against its digest. :func:`write_checkpoint` without a store writes
+one self-contained file, the snapshots inside, as before.
+
 The driver is exactly resumable: :meth:`partfrac.solvers.events.EventDriver.run` with
 ``resume=read_checkpoint(...).state`` continues to the same result, bit for bit, as the run
 that was never interrupted (``tests/unit/test_resume.py`` checks it across processes).
@@ -20,6 +29,7 @@ that was never interrupted (``tests/unit/test_resume.py`` checks it across proce
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -45,6 +55,8 @@ __all__ = [
     "CheckpointWriter",
     "problem_fingerprint",
     "read_checkpoint",
+    "remove_checkpoint",
+    "snapshot_folder",
     "write_checkpoint",
 ]
 
@@ -147,7 +159,85 @@ def _snapshot_arrays(prefix: str, snaps: list[Snapshot], out: dict[str, np.ndarr
             out[f"{prefix}.{name}"] = np.stack(values)
 
 
-def _state_arrays(state: DriverState, meta: Mapping[str, Any]) -> dict[str, np.ndarray]:
+def snapshot_folder(path: str | os.PathLike[str]) -> Path:
+    """The folder of the kept snapshots beside the checkpoint ``path``
+    (``checkpoint.npz`` → ``checkpoint.snapshots``)."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.snapshots")
+
+
+def remove_checkpoint(path: str | os.PathLike[str]) -> None:
+    """Remove the checkpoint ``path`` and its folder of snapshots, where they exist."""
+    Path(path).unlink(missing_ok=True)
+    folder = snapshot_folder(path)
+    if folder.is_dir():
+        for f in folder.glob("*.npz"):
+            f.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # not empty: files that are not ours stay
+            folder.rmdir()
+
+
+def _snapshot_digest(snap: Snapshot) -> str:
+    """SHA-256 of a snapshot's arrays (names, dtypes, shapes and bytes)."""
+    h = hashlib.sha256()
+    for name in _SNAPSHOT_FIELDS:
+        a = np.ascontiguousarray(getattr(snap, name))
+        h.update(str((name, a.dtype.str, a.shape)).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _snapshot_file(snap: Snapshot, digest: str) -> str:
+    return f"step_{snap.step}_{digest[:16]}.npz"
+
+
+def _write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
+    """``arrays`` to ``path`` atomically: a temporary file, flushed to disk, moved over."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, allow_pickle=False, **arrays)  # type: ignore[arg-type]
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+class _SnapshotStore:
+    """The kept snapshots of one writer, one file each in :func:`snapshot_folder`: each
+    snapshot is written the first time a checkpoint needs it (its digest computed once)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self._known: dict[int, tuple[Snapshot, str]] = {}  # step → (snapshot, its digest)
+
+    def save(self, snaps: list[Snapshot]) -> dict[str, str]:
+        """Write the files of ``snaps`` not written yet; their names → digests."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        known: dict[int, tuple[Snapshot, str]] = {}
+        files: dict[str, str] = {}
+        for snap in snaps:
+            old = self._known.get(snap.step)
+            if old is not None and old[0] is snap:
+                digest = old[1]
+            else:
+                digest = _snapshot_digest(snap)
+                path = self.folder / _snapshot_file(snap, digest)
+                if not path.exists():  # the same name holds the same arrays
+                    fields = {name: np.asarray(getattr(snap, name)) for name in _SNAPSHOT_FIELDS}
+                    _write_npz(path, fields)
+            known[snap.step] = (snap, digest)
+            files[_snapshot_file(snap, digest)] = digest
+        self._known = known  # the dropped ones are forgotten (and their files removed)
+        return files
+
+    def prune(self, files: Mapping[str, str]) -> None:
+        """Remove the snapshot files that are not in ``files`` (the current checkpoint's)."""
+        for f in self.folder.glob("step_*.npz"):
+            if f.name not in files:
+                f.unlink(missing_ok=True)
+
+
+def _state_arrays(
+    state: DriverState, meta: Mapping[str, Any], store: _SnapshotStore | None = None
+) -> dict[str, np.ndarray]:
     arrays: dict[str, np.ndarray] = {}
     scalars: dict[str, Any] = {}
     for f in dataclasses.fields(DriverState):
@@ -164,7 +254,11 @@ def _state_arrays(state: DriverState, meta: Mapping[str, Any]) -> dict[str, np.n
     arrays["history.state_changes"] = hist.state_changes
     keeper = state.snapshots
     steps = sorted(keeper.kept)
-    _snapshot_arrays("kept", [keeper.kept[s] for s in steps], arrays)
+    stored: dict[str, Any] = {}
+    if store is None:
+        _snapshot_arrays("kept", [keeper.kept[s] for s in steps], arrays)
+    else:
+        stored = {"folder": store.folder.name, "files": store.save([keeper.kept[s] for s in steps])}
     if keeper.peak is not None:
         _snapshot_arrays("peak", [keeper.peak], arrays)
     if keeper.last is not None:
@@ -186,6 +280,7 @@ def _state_arrays(state: DriverState, meta: Mapping[str, Any]) -> dict[str, np.n
             "kept": len(steps),
             "peak": keeper.peak is not None,
             "last": keeper.last is not None,
+            **stored,
         },
     }
     arrays["meta"] = np.array(json.dumps(info, allow_nan=True))
@@ -193,7 +288,11 @@ def _state_arrays(state: DriverState, meta: Mapping[str, Any]) -> dict[str, np.n
 
 
 def write_checkpoint(
-    path: str | os.PathLike[str], state: DriverState, *, meta: Mapping[str, Any] | None = None
+    path: str | os.PathLike[str],
+    state: DriverState,
+    *,
+    meta: Mapping[str, Any] | None = None,
+    store: _SnapshotStore | None = None,
 ) -> Path:
     """Write ``state`` to ``path`` (``.npz``) atomically.
 
@@ -205,17 +304,18 @@ def write_checkpoint(
         The driver's state, as passed to a ``checkpoint`` hook.
     meta
         JSON-ready description stored with it (e.g. ``config`` and ``fingerprint``).
+    store
+        Where the kept snapshots go (:class:`CheckpointWriter` passes its own, in
+        :func:`snapshot_folder`); without one they are written inside the file.
     """
     from partfrac import __version__
 
     path = Path(path)
     info = {"partfrac_version": __version__, **dict(meta or {})}
-    arrays = _state_arrays(state, info)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, allow_pickle=False, **arrays)  # type: ignore[arg-type]
-            fh.flush()
-            os.fsync(fh.fileno())
+    arrays = _state_arrays(state, info, store)
+    _write_npz(path, arrays)
+    if store is not None:
+        store.prune(json.loads(str(arrays["meta"]))["snapshots"]["files"])
     return path
 
 
@@ -235,9 +335,10 @@ class CheckpointWriter:
         self.meta = dict(meta or {})
         self.n_written = 0
         self.last_step = -1
+        self.store = _SnapshotStore(snapshot_folder(self.path))
 
     def __call__(self, state: DriverState) -> None:
-        write_checkpoint(self.path, state, meta=self.meta)
+        write_checkpoint(self.path, state, meta=self.meta, store=self.store)
         self.n_written += 1
         self.last_step = state.history.n_steps - 1
 
@@ -293,6 +394,39 @@ def _snapshots(
         )
         for i in range(count)
     ]
+
+
+def _stored_snapshots(p: Path, sinfo: Mapping[str, Any]) -> list[Snapshot]:
+    """The kept snapshots a checkpoint names in its folder, each checked against its digest."""
+    try:
+        folder = p.parent / str(sinfo["folder"])
+        files = {str(k): str(v) for k, v in dict(sinfo["files"]).items()}
+        count = int(sinfo["kept"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{p}: incomplete checkpoint ({exc!r})") from None
+    if len(files) != count or any(Path(name).name != name for name in files):
+        raise CheckpointError(f"{p}: the list of snapshot files does not match its count")
+    snaps = []
+    for name, digest in files.items():
+        f = folder / name
+        if not f.is_file():
+            raise CheckpointError(f"{p}: the snapshot file {f} is missing")
+        arrays = _load_all(f)
+        try:
+            snap = Snapshot(
+                step=int(arrays["step"]),
+                **{k: np.array(arrays[k]) for k in _SNAPSHOT_FIELDS if k != "step"},
+            )
+        except KeyError as exc:
+            raise CheckpointError(f"{f}: snapshot entry {exc.args[0]!r} is missing") from None
+        except (TypeError, ValueError) as exc:
+            raise CheckpointError(f"{f}: not a snapshot file ({exc})") from None
+        if _snapshot_digest(snap) != digest:
+            raise CheckpointError(
+                f"{f}: the snapshot file does not match the checkpoint (its digest differs)"
+            )
+        snaps.append(snap)
+    return sorted(snaps, key=lambda s: s.step)
 
 
 def read_checkpoint(path: str | os.PathLike[str], problem: Problem | None = None) -> Checkpoint:
@@ -366,7 +500,11 @@ def read_checkpoint(path: str | os.PathLike[str], problem: Problem | None = None
         raise
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{p}: incomplete checkpoint ({exc!r})") from None
-    keeper.kept = {s.step: s for s in _snapshots(p, arrays, "kept", int(sinfo["kept"]))}
+    if "files" in sinfo:
+        kept = _stored_snapshots(p, sinfo)
+    else:
+        kept = _snapshots(p, arrays, "kept", int(sinfo["kept"]))
+    keeper.kept = {s.step: s for s in kept}
     peak = _snapshots(p, arrays, "peak", 1 if sinfo["peak"] else 0)
     last = _snapshots(p, arrays, "last", 1 if sinfo["last"] else 0)
     keeper.peak = peak[0] if peak else None
