@@ -470,7 +470,9 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
                 "write checkpoint.npz every this many steps (for --resume)",
             ),
             "keep_checkpoint": _key(
-                _boolean, False, "keep checkpoint.npz after the run has finished"
+                _boolean,
+                False,
+                "keep checkpoint.npz (and checkpoint.snapshots/) after the run has finished",
             ),
         },
         "size_effect": {
