@@ -404,6 +404,8 @@ def _stored_snapshots(p: Path, sinfo: Mapping[str, Any]) -> list[Snapshot]:
         count = int(sinfo["kept"])
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{p}: incomplete checkpoint ({exc!r})") from None
+    if Path(folder.name).name != str(sinfo["folder"]):  # a name beside the checkpoint only
+        raise CheckpointError(f"{p}: the snapshot folder {sinfo['folder']!r} is not beside it")
     if len(files) != count or any(Path(name).name != name for name in files):
         raise CheckpointError(f"{p}: the list of snapshot files does not match its count")
     snaps = []
