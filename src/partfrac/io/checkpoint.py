@@ -207,6 +207,7 @@ class _SnapshotStore:
     def __init__(self, folder: Path) -> None:
         self.folder = folder
         self._known: dict[int, tuple[Snapshot, str]] = {}  # step → (snapshot, its digest)
+        self.files: dict[str, str] = {}  # the last save's file names → digests
 
     def save(self, snaps: list[Snapshot]) -> dict[str, str]:
         """Write the files of ``snaps`` not written yet; their names → digests."""
@@ -215,23 +216,27 @@ class _SnapshotStore:
         files: dict[str, str] = {}
         for snap in snaps:
             old = self._known.get(snap.step)
-            if old is not None and old[0] is snap:
+            if old is not None and old[0] is snap:  # written by this store already
                 digest = old[1]
+                name = _snapshot_file(snap, digest)
             else:
                 digest = _snapshot_digest(snap)
-                path = self.folder / _snapshot_file(snap, digest)
+                name = _snapshot_file(snap, digest)
+                path = self.folder / name
                 if not path.exists():  # the same name holds the same arrays
-                    fields = {name: np.asarray(getattr(snap, name)) for name in _SNAPSHOT_FIELDS}
+                    fields = {k: np.asarray(getattr(snap, k)) for k in _SNAPSHOT_FIELDS}
                     _write_npz(path, fields)
             known[snap.step] = (snap, digest)
-            files[_snapshot_file(snap, digest)] = digest
+            files[name] = digest
         self._known = known  # the dropped ones are forgotten (and their files removed)
+        self.files = files
         return files
 
-    def prune(self, files: Mapping[str, str]) -> None:
-        """Remove the snapshot files that are not in ``files`` (the current checkpoint's)."""
+    def prune(self) -> None:
+        """Remove the snapshot files that the last :meth:`save` did not name (once the
+        checkpoint naming them has replaced the previous one)."""
         for f in self.folder.glob("step_*.npz"):
-            if f.name not in files:
+            if f.name not in self.files:
                 f.unlink(missing_ok=True)
 
 
@@ -315,7 +320,7 @@ def write_checkpoint(
     arrays = _state_arrays(state, info, store)
     _write_npz(path, arrays)
     if store is not None:
-        store.prune(json.loads(str(arrays["meta"]))["snapshots"]["files"])
+        store.prune()
     return path
 
 
