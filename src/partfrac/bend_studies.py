@@ -83,13 +83,13 @@ ELASTIC_STRAIN = 0.004 / 384.0
 
 # ---------------------------------------------------------------------------- files
 def _jsonable(value: Any) -> Any:
-    from partfrac.io.run_files import jsonable
+    from partfrac.io.files import jsonable
 
     return jsonable(value)
 
 
 def _write_json(path: Path, data: Any) -> Path:
-    from partfrac.io.run_files import atomic_path
+    from partfrac.io.files import atomic_path
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:

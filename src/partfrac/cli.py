@@ -31,6 +31,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
+from partfrac.errors import PartfracError
+
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
     from partfrac.specimens.tension import Specimen
@@ -100,7 +102,7 @@ CONFIG_FILE = "config.toml"
 CHECKPOINT_FILE = "checkpoint.npz"
 
 
-class InputError(ValueError):
+class InputError(PartfracError, ValueError):
     """Bad command-line input, reported as one line and exit code 2."""
 
 
@@ -902,7 +904,7 @@ def _out_dir(cfg: RunConfig) -> Path:
 
 def _write_config(cfg: RunConfig) -> None:
     """Write the resolved configuration into the output directory (``config.toml``)."""
-    from partfrac.io.run_files import atomic_path, inside
+    from partfrac.io.files import atomic_path, inside
 
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_path(inside(cfg.out_dir, CONFIG_FILE)) as tmp:
@@ -953,8 +955,8 @@ def _generate(args: argparse.Namespace) -> Job:
 
 
 def _generate_job(particles: Any, out: Path, label: str, quiet: bool) -> Job:
+    from partfrac.io.files import atomic_path
     from partfrac.io.particles_csv import write_particles_csv
-    from partfrac.io.run_files import atomic_path
 
     box = particles.box
 
@@ -975,7 +977,7 @@ def _generate_job(particles: Any, out: Path, label: str, quiet: bool) -> Job:
 
 def _generate_config(cfg: RunConfig, quiet: bool) -> Job:
     from partfrac.geometry import pack_random, paper_box, paper_gradation
-    from partfrac.io.run_files import inside
+    from partfrac.io.files import inside
 
     out_dir = _out_dir(cfg)
     s = cfg["specimen"]
@@ -1540,7 +1542,7 @@ def _fit_table_job(table: Path, out: Path, *, d_a: float, f_u: float, quiet: boo
     import json
 
     from partfrac.analysis.size_effect import fit_size_effect, read_size_table
-    from partfrac.io.run_files import atomic_path, inside, jsonable
+    from partfrac.io.files import atomic_path, inside, jsonable
 
     d, sigma_N = read_size_table(table)
     fit = fit_size_effect(d, sigma_N, d_a=d_a, f_u=f_u)  # SizeEffectFitError: a ValueError

@@ -52,6 +52,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from partfrac.errors import PartfracError
+
 __all__ = [
     "COMMANDS",
     "SCHEMA",
@@ -63,7 +65,7 @@ __all__ = [
 ]
 
 
-class ConfigError(ValueError):
+class ConfigError(PartfracError, ValueError):
     """A run configuration that cannot be used.
 
     Attributes

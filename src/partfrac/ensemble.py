@@ -112,6 +112,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from partfrac.errors import PartfracError
+
 if TYPE_CHECKING:
     from partfrac.analysis.size_effect import SizeEffectFit
     from partfrac.plots.ensemble_plots import SizeEffectSeries
@@ -209,7 +211,7 @@ class _Said(str):
     """A description of what was received, shown as is (other values are shown by repr)."""
 
 
-class EnsembleCaseError(ValueError):
+class EnsembleCaseError(PartfracError, ValueError):
     """An ensemble case (or an argument of :func:`run_ensemble`) that cannot be used.
 
     Attributes
@@ -729,7 +731,7 @@ def _identity(case: EnsembleCase, r: Realisation) -> dict[str, Any]:
 
 
 def _plain(value: Any) -> Any:
-    from partfrac.io.run_files import jsonable
+    from partfrac.io.files import jsonable
 
     return jsonable(value)
 
@@ -1444,7 +1446,7 @@ def _clean_leftovers(out: Path, names: Iterable[str]) -> int:
 
 
 def _write_csv(path: Path, records: Sequence[Mapping[str, Any]]) -> Path:
-    from partfrac.io.run_files import atomic_path
+    from partfrac.io.files import atomic_path
 
     cols = [
         "name",
@@ -1711,7 +1713,7 @@ def _write_summary(
     reals: Sequence[Realisation],
     series: Sequence[SizeEffectSeries],
 ) -> None:
-    from partfrac.io.run_files import atomic_path
+    from partfrac.io.files import atomic_path
     from partfrac.plots.ensemble_plots import plot_ensemble
 
     data = summary.as_dict()

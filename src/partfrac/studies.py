@@ -33,7 +33,7 @@ from partfrac.analysis.wall import wall_effect
 from partfrac.api import run
 from partfrac.geometry.gradation import PAPER_DIAMETERS, paper_gradation
 from partfrac.geometry.particles import Particles
-from partfrac.io.run_files import jsonable
+from partfrac.io.files import jsonable
 from partfrac.plots import analysis_plots as aplots
 from partfrac.results.result import Result
 from partfrac.specimens.tension import Specimen, direct_tension

@@ -17,6 +17,7 @@ import pytest
 SRC = Path(__file__).resolve().parents[2] / "src" / "partfrac"
 
 RANK = {
+    "errors": -1,  # the error base classes: anyone may import them
     "geometry": 0,
     "network": 1,
     "material": 2,
@@ -78,4 +79,4 @@ def test_no_import_from_the_right(path: Path) -> None:
 def test_the_layers_exist() -> None:
     # guards the test itself: a renamed folder must be renamed here too
     for layer in RANK:
-        assert (SRC / layer).is_dir(), layer
+        assert (SRC / layer).is_dir() or (SRC / f"{layer}.py").is_file(), layer

@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from partfrac.errors import PartfracError
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -34,7 +36,7 @@ __all__ = [
 ]
 
 
-class SizeEffectFitError(ValueError):
+class SizeEffectFitError(PartfracError, ValueError):
     """The data do not follow the size effect law with positive A and C."""
 
 

@@ -61,6 +61,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from partfrac.errors import PartfracError
 from partfrac.geometry.gradation import Gradation
 from partfrac.geometry.particles import Box, Particles
 
@@ -111,7 +112,7 @@ _LIST_CHUNK = 1 << 16
 _MARGIN = 1.0e-9
 
 
-class PackingError(RuntimeError):
+class PackingError(PartfracError, RuntimeError):
     """Random sequential addition could not place every particle of a size class.
 
     Attributes

@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from partfrac.io.run_files import atomic_path
+from partfrac.errors import PartfracError
+from partfrac.io.files import atomic_path
 from partfrac.loading.problem import Problem
 from partfrac.results.history import STEP_COLUMNS, History, Snapshot
 from partfrac.solvers.events import DriverState
@@ -70,7 +71,7 @@ _PLAIN_KINDS = frozenset("biufU")
 _SNAPSHOT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot))
 
 
-class CheckpointError(ValueError):
+class CheckpointError(PartfracError, ValueError):
     """A checkpoint file that cannot be used (missing, corrupt, foreign, or not this run's)."""
 
 

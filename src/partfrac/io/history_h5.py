@@ -42,8 +42,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from partfrac.errors import PartfracError
 from partfrac.geometry.particles import Box, Particles
-from partfrac.io.run_files import atomic_path, jsonable
+from partfrac.io.files import atomic_path, jsonable
 from partfrac.results.history import STEP_COLUMNS, History, Snapshot
 from partfrac.results.result import CurveView
 
@@ -58,7 +59,7 @@ SCHEMA_VERSION = 1
 FloatArray = NDArray[np.float64]
 
 
-class HistoryFileError(ValueError):
+class HistoryFileError(PartfracError, ValueError):
     """A file that is not a readable partfrac history (or of a newer schema)."""
 
 

@@ -18,18 +18,16 @@ one that would land outside it (``..``, an absolute name, a link leading out).
 
 from __future__ import annotations
 
-import contextlib
 import json
-import math
 import os
-import secrets
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from partfrac.geometry.particles import Particles
+from partfrac.io.files import atomic_path, inside, jsonable
 from partfrac.io.particles_csv import write_particles_csv
 from partfrac.results.history import STEP_COLUMNS
 
@@ -56,52 +54,10 @@ RUN_FILES: dict[str, str] = {
 }
 
 
-def inside(base: str | os.PathLike[str], name: str | os.PathLike[str]) -> Path:
-    """``base / name``, checked to stay inside ``base`` once both are resolved.
-
-    Raises
-    ------
-    ValueError
-        If ``name`` leads out of ``base`` (``..``, an absolute path, a symbolic link).
-    """
-    root = Path(base).resolve()
-    target = (root / name).resolve()
-    if not target.is_relative_to(root) or target == root:
-        raise ValueError(
-            f"out: the file name {os.fspath(name)!r} leads outside the output directory {root}"
-        )
-    return root / name
-
-
 def curve_columns(gauges: tuple[str, ...] = ()) -> list[str]:
     """Column names of ``curve.csv``: ``u``, the gauges (e.g. ``cmod``, mm), ``P``, then the
     other step columns in order."""
     return ["u", *gauges, "P", *(k for k in STEP_COLUMNS if k not in ("u", "P"))]
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """A fresh temporary path next to ``path``, moved over ``path`` if the block succeeds.
-
-    The temporary file is created with mode 0o666 less the umask (like an ordinary file),
-    and removed if the block fails.
-    """
-    for _ in range(100):
-        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(6)}.tmp{path.suffix}")
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
-            continue
-        os.close(fd)
-        break
-    else:  # pragma: no cover - 100 collisions of 48 random bits
-        raise FileExistsError(f"{path}: could not create a temporary file next to it")
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
 
 
 def write_curve_csv(path: str | os.PathLike[str], result: Result) -> Path:
@@ -135,25 +91,6 @@ def write_curve_csv(path: str | os.PathLike[str], result: Result) -> Path:
             comments="",
         )
     return path
-
-
-def jsonable(value: Any) -> Any:
-    """``value`` with numpy scalars and arrays as Python numbers and lists, NaN/inf as None."""
-    if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return jsonable(value.item())
-    if isinstance(value, os.PathLike):
-        return os.fspath(value)
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    return str(value)
 
 
 def write_summary_json(path: str | os.PathLike[str], result: Result) -> Path:

@@ -29,7 +29,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from partfrac.geometry.particles import Particles
-from partfrac.io.run_files import atomic_path, inside
+from partfrac.io.files import atomic_path, inside
 
 if TYPE_CHECKING:
     from partfrac.results.result import Result

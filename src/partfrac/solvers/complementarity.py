@@ -35,11 +35,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from partfrac.errors import PartfracError
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-class StaleKinkMatrix(RuntimeError):
+class StaleKinkMatrix(PartfracError, RuntimeError):
     """A :class:`KinkMatrix` used after the member-space ``G`` it views was recomputed."""
 
 

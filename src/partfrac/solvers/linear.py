@@ -49,6 +49,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from partfrac.errors import PartfracError
+
 FloatArray = NDArray[np.float64]
 
 METHODS = ("auto", "cholmod", "superlu", "amg")
@@ -108,7 +110,7 @@ def choose_method(n: int, method: str = "auto", budget: float | None = None) -> 
     return "cholmod" if cholmod_available() else "superlu"
 
 
-class SingularStiffnessError(RuntimeError):
+class SingularStiffnessError(PartfracError, RuntimeError):
     """The stiffness matrix has a zero pivot: a mechanism the model did not remove."""
 
 
