@@ -20,7 +20,11 @@ the TOML file) and runs it, so the flags and the run-file keys are the same sett
 
 Units: mm, N, MPa, N/mm. Exit codes: 0 for a completed run, 1 for a run that stopped
 before its stop rule (the files are still written) or a size-effect fit that failed, 2 for
-bad input (one line ``partfrac: error: ...`` on stderr), 130 if interrupted.
+bad input or an output directory that cannot be used (locked by another run, a special file
+or a link where an output goes, an input among the outputs; one line ``partfrac: error: ...``
+on stderr), 3 if an output file could not be written (disk full, no permission: one line
+naming the file and the system's error), 130 if interrupted. Each run directory is handled
+by :mod:`partfrac.run_directory`.
 """
 
 from __future__ import annotations
@@ -911,6 +915,14 @@ def _write_config(cfg: RunConfig) -> None:
         tmp.write_text(cfg.to_toml(), encoding="utf-8")
 
 
+def _study(cfg: RunConfig, job: Job) -> Job:
+    """``job`` of a study, its top folder checked now, locked while it runs, and
+    ``config.toml`` written into it first (the runs' sub-folders are the study's own)."""
+    from partfrac.run_directory import for_config
+
+    return for_config(cfg, [CONFIG_FILE], study=True).guarded(_recorded(cfg, job))
+
+
 def _recorded(cfg: RunConfig, job: Job) -> Job:
     """``job``, writing ``config.toml`` into the output directory first."""
 
@@ -941,11 +953,14 @@ def _generate(args: argparse.Namespace) -> Job:
 
     from partfrac.geometry import pack_random, paper_box, paper_gradation
 
+    from partfrac.io.files import check_replaceable
+
     out = Path(args.out)
     if out.is_dir():
         raise InputError(f"--out: expected a CSV file name, got the existing directory {out}")
     if not out.parent.is_dir():
         raise InputError(f"--out: the directory {out.parent} does not exist")
+    check_replaceable(out)  # a device, a FIFO, a link: refused before the packing
     dim = 2 if args.dim is None else args.dim
     box = paper_box(args.specimen, dim)
     gradation = paper_gradation(args.specimen, dim)
@@ -978,8 +993,10 @@ def _generate_job(particles: Any, out: Path, label: str, quiet: bool) -> Job:
 def _generate_config(cfg: RunConfig, quiet: bool) -> Job:
     from partfrac.geometry import pack_random, paper_box, paper_gradation
     from partfrac.io.files import inside
+    from partfrac.run_directory import for_config, fingerprint
 
     out_dir = _out_dir(cfg)
+    run_dir = for_config(cfg, [CONFIG_FILE, "particles.csv"])
     s = cfg["specimen"]
     particles = _particles_of(cfg)
     if particles is None:
@@ -989,7 +1006,9 @@ def _generate_config(cfg: RunConfig, quiet: bool) -> Job:
         label = f"specimen {s['name']} (seed {s['seed']}, "
     else:
         label = f"the gradation (seed {s['seed']}, "
-    return _recorded(cfg, _generate_job(particles, inside(out_dir, "particles.csv"), label, quiet))
+    run_dir.fingerprint = fingerprint(cfg.to_dict(), particles)
+    job = _generate_job(particles, inside(out_dir, "particles.csv"), label, quiet)
+    return run_dir.guarded(_recorded(cfg, job))
 
 
 def _tension(args: argparse.Namespace) -> Job:
@@ -1024,12 +1043,16 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     )
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import inside, write_run
+    from partfrac.run_directory import checkpoint_guard, fingerprint, for_config, run_outputs
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
     SolverOptions(**control)  # validate before the (possibly long) packing
+    outputs = [CONFIG_FILE, CHECKPOINT_FILE, "checkpoint.snapshots/", *run_outputs(cfg)]
+    run_dir = for_config(cfg, outputs, resume=resume_dir is not None)
     specimen = _specimen(cfg)
+    run_dir.fingerprint = fingerprint(cfg.to_dict(), specimen.particles)
     fingerprint = problem_fingerprint(specimen.problem)
     config = cfg.to_dict()
     state = None
@@ -1062,7 +1085,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
                     specimen,
                     **control,
                     on_step=progress,
-                    checkpoint=writer,
+                    checkpoint=checkpoint_guard(writer, checkpoint_path),
                     checkpoint_every=output["checkpoint_every"],
                     resume=state,
                 )
@@ -1075,6 +1098,10 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
                 )
                 return 130
             raise
+        if writer.last_step == result.history.n_steps - 1 or (
+            state is not None and state.status != "running"
+        ):
+            run_dir.resumable = checkpoint_path  # the finished run, should a write fail
         write_run(
             out,
             result,
@@ -1096,7 +1123,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
             return 1
         return 0
 
-    return job
+    return run_dir.guarded(job)
 
 
 def _shown(path: Path) -> Path:
@@ -1139,11 +1166,14 @@ def _elastic(args: argparse.Namespace) -> Job:
 
 
 def _elastic_config(cfg: RunConfig, *, quiet: bool) -> Job:
+    from partfrac.run_directory import fingerprint, for_config
     from partfrac.studies import elastic_study
 
     out = _out_dir(cfg)
+    run_dir = for_config(cfg, [CONFIG_FILE, "summary.json", "elastic_regression.png"])
     s = cfg["specimen"]
     particles = _particles_of(cfg)
+    run_dir.fingerprint = fingerprint(cfg.to_dict(), particles)
 
     def job() -> int:
         try:
@@ -1181,7 +1211,7 @@ def _elastic_config(cfg: RunConfig, *, quiet: bool) -> Job:
             )
         return 0 if summary["status"] == "completed" else 1
 
-    return _recorded(cfg, job)
+    return run_dir.guarded(_recorded(cfg, job))
 
 
 def _size_effect(args: argparse.Namespace) -> Job:
@@ -1256,7 +1286,7 @@ def _size_effect_config(
     f_u = cfg["material"]["f_t"] if se["f_u"] is None else se["f_u"]
     if se["table"] is not None:
         table_job = _fit_table_job(Path(se["table"]), out, d_a=se["d_a"], f_u=f_u, quiet=quiet)
-        return _recorded(cfg, table_job)
+        return _study(cfg, table_job)
     control = dict(cfg["control"])
     if control.get("control") == "cmod":
         raise _input_error(
@@ -1312,7 +1342,7 @@ def _size_effect_config(
             return 1
         return 0
 
-    return _recorded(cfg, job)
+    return _study(cfg, job)
 
 
 def _bend(args: argparse.Namespace) -> Job:
@@ -1400,12 +1430,15 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
     import partfrac
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import write_run
+    from partfrac.run_directory import fingerprint, for_config, run_outputs
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
     SolverOptions(**control)  # validate before the packing
+    run_dir = for_config(cfg, [CONFIG_FILE, *run_outputs(cfg)])
     specimen = _beam_specimen(cfg)
+    run_dir.fingerprint = fingerprint(cfg.to_dict(), specimen.particles)
     config = cfg.to_dict()
     output = cfg["output"]
 
@@ -1434,7 +1467,7 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
             return 1
         return 0
 
-    return job
+    return run_dir.guarded(job)
 
 
 def _bend_report(result: Any, out: Path) -> str:
@@ -1501,7 +1534,7 @@ def _bend_size_effect_config(
             return 1
         return 0
 
-    return _recorded(cfg, job)
+    return _study(cfg, job)
 
 
 def _bend_fit_report(data: Mapping[str, Any], out: Path) -> str:
@@ -1616,7 +1649,7 @@ def _paper_config(cfg: RunConfig, *, quiet: bool) -> Job:
             )
         return 0
 
-    return _recorded(cfg, job)
+    return _study(cfg, job)
 
 
 def _num(value: float | None, spec: str = ".3g") -> str:
@@ -1696,12 +1729,23 @@ def _error(exc: BaseException) -> int:
     return 2
 
 
+def _write_failed(exc: OSError) -> int:
+    """Report an output that could not be written as one line on stderr; exit code 3."""
+    if isinstance(exc, PartfracError) or exc.filename is None:
+        message = " ".join(str(exc).split())
+    else:
+        message = f"could not write {exc.filename}: {exc.strerror or exc}"
+    print(f"partfrac: error: {message}", file=sys.stderr)
+    return 3
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``partfrac`` command with ``argv`` (default ``sys.argv[1:]``).
 
     Returns the exit code: 0 for a completed run, 1 for a run that stopped before its stop
-    rule (its files are written), 2 for bad input (reported as one line
-    ``partfrac: error: ...`` on stderr), 130 if interrupted. Input is checked, and the
+    rule (its files are written), 2 for bad input or an output directory that cannot be used
+    (reported as one line ``partfrac: error: ...`` on stderr), 3 if an output file could not
+    be written (one line naming the file and the system's error), 130 if interrupted. Input is checked, and the
     specimen built, before the run starts; an exception raised during the run itself is a
     bug and propagates with its traceback.
     """
@@ -1715,7 +1759,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _error(exc)
         try:
             return int(job())
-        except (InputError, OSError) as exc:  # writing the output files
+        except OSError as exc:  # writing the output files: disk full, no permission
+            return _write_failed(exc)
+        except PartfracError as exc:  # e.g. a run directory locked by another run
             return _error(exc)
     except KeyboardInterrupt:
         print("partfrac: interrupted", file=sys.stderr)

@@ -37,7 +37,9 @@ Paths. ``specimen.particles`` and ``size_effect.table`` are read relative to the
 the TOML file. ``output.dir`` is resolved relative to that folder too and must stay inside it
 (checked with :meth:`pathlib.Path.resolve` and :meth:`~pathlib.PurePath.is_relative_to`, so
 neither ``..`` nor an absolute path nor a symbolic link can take the output elsewhere),
-unless the caller overrides it (``partfrac run case.toml --out DIR``).
+unless the caller overrides it (``partfrac run case.toml --out DIR``). A leading ``~`` in
+either is the user's home folder; ``output.dir = "~/x"`` must still lie inside the TOML
+file's folder (a run file from elsewhere cannot write into the home folder by naming it).
 """
 
 from __future__ import annotations
@@ -666,7 +668,7 @@ class RunConfig:
     def with_out(self, out: str | os.PathLike[str]) -> RunConfig:
         """A copy writing into ``out`` (no containment check: the caller chose it)."""
         values = {s: dict(k) for s, k in self.values.items()}
-        values["output"]["dir"] = str(Path(out).absolute())
+        values["output"]["dir"] = str(Path(out).expanduser().absolute())
         return RunConfig(self.command, _frozen_values(values), self.source, True)
 
 
@@ -965,10 +967,10 @@ def _resolve_paths(
             values[section][key] = str(base / Path(values[section][key]).expanduser())
     output = values["output"]
     if out is not None:
-        output["dir"] = str(Path(out).absolute())
+        output["dir"] = str(Path(out).expanduser().absolute())
         return
     given = output.get("dir")
-    rel = Path(given) if given is not None else Path("runs") / name
+    rel = Path(given).expanduser() if given is not None else Path("runs") / name  # ~: home
     target = (base / rel).resolve()
     root = base.resolve()
     if not target.is_relative_to(root):

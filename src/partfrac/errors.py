@@ -8,7 +8,7 @@ bad input (e.g. ``ConfigError(PartfracError, ValueError)``,
 
 from __future__ import annotations
 
-__all__ = ["OutputPathError", "PartfracError", "InputFileError"]
+__all__ = ["OutputPathError", "OutputWriteError", "PartfracError", "InputFileError"]
 
 
 class PartfracError(Exception):
@@ -24,3 +24,14 @@ class OutputPathError(PartfracError, ValueError):
 class InputFileError(PartfracError, ValueError):
     """An input file partfrac refuses to read: not a regular file, or larger than the bound
     for its kind."""
+
+
+class OutputWriteError(PartfracError, OSError):
+    """An output file that could not be written (disk full, no permission, an I/O error).
+
+    ``filename`` is the file partfrac was writing (the target, not its temporary name),
+    ``errno`` and ``strerror`` those of the operating system's error.
+    """
+
+    def __str__(self) -> str:
+        return f"could not write {self.filename}: {self.strerror}"

@@ -9,6 +9,9 @@ partfrac writes only inside a run's output directory and replaces only regular f
   ``/dev/null`` or a named pipe;
 - :func:`atomic_path` writes to a fresh temporary file beside the target and renames it over
   the target only if the target may be replaced;
+- :func:`write_error` turns an operating system's error met while writing into an
+  :class:`~partfrac.errors.OutputWriteError` naming the file (e.g. ``could not write
+  runs/1A/history.h5: No space left on device``); :func:`atomic_path` raises it;
 - :func:`remove_file` deletes a regular file only, and only inside its base;
 - :func:`read_bytes` reads an input only if it is a regular file no larger than a bound, so a
   FIFO or ``/dev/zero`` given as input is refused at once instead of hanging or exhausting
@@ -30,11 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from partfrac.errors import InputFileError, OutputPathError
+from partfrac.errors import InputFileError, OutputPathError, OutputWriteError
 
 __all__ = [
     "TEMP_MARK",
     "atomic_path",
+    "write_error",
     "check_replaceable",
     "describe_mode",
     "inside",
@@ -124,6 +128,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         except FileExistsError:
             continue
+        except OSError as exc:
+            raise write_error(path, exc) from exc
         os.close(fd)
         break
     else:  # pragma: no cover - 100 collisions of 48 random bits
@@ -132,9 +138,22 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         yield tmp
         check_replaceable(path)
         os.replace(tmp, path)
+    except OSError as exc:
+        raise write_error(path, exc) from exc
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def write_error(path: str | os.PathLike[str], exc: OSError) -> OutputWriteError:
+    """``exc``, met while writing ``path``, as an :class:`~partfrac.errors.OutputWriteError`
+    naming ``path`` (an error that already is one is returned as it is). The message is the
+    operating system's (``strerror``), or the library's text on one line where it gave no
+    ``strerror`` (h5py)."""
+    if isinstance(exc, OutputWriteError):
+        return exc
+    text = exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
+    return OutputWriteError(exc.errno, text, os.fspath(path))
 
 
 def remove_file(base: str | os.PathLike[str], name: str | os.PathLike[str]) -> bool:
