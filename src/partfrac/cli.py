@@ -952,7 +952,6 @@ def _generate(args: argparse.Namespace) -> Job:
     import numpy as np
 
     from partfrac.geometry import pack_random, paper_box, paper_gradation
-
     from partfrac.io.files import check_replaceable
 
     out = Path(args.out)
@@ -993,7 +992,7 @@ def _generate_job(particles: Any, out: Path, label: str, quiet: bool) -> Job:
 def _generate_config(cfg: RunConfig, quiet: bool) -> Job:
     from partfrac.geometry import pack_random, paper_box, paper_gradation
     from partfrac.io.files import inside
-    from partfrac.run_directory import for_config, fingerprint
+    from partfrac.run_directory import fingerprint, for_config
 
     out_dir = _out_dir(cfg)
     run_dir = for_config(cfg, [CONFIG_FILE, "particles.csv"])
@@ -1043,7 +1042,8 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     )
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import inside, write_run
-    from partfrac.run_directory import checkpoint_guard, fingerprint, for_config, run_outputs
+    from partfrac.run_directory import checkpoint_guard, for_config, run_outputs
+    from partfrac.run_directory import fingerprint as config_fingerprint
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
@@ -1052,7 +1052,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     outputs = [CONFIG_FILE, CHECKPOINT_FILE, "checkpoint.snapshots/", *run_outputs(cfg)]
     run_dir = for_config(cfg, outputs, resume=resume_dir is not None)
     specimen = _specimen(cfg)
-    run_dir.fingerprint = fingerprint(cfg.to_dict(), specimen.particles)
+    run_dir.fingerprint = config_fingerprint(cfg.to_dict(), specimen.particles)
     fingerprint = problem_fingerprint(specimen.problem)
     config = cfg.to_dict()
     state = None
@@ -1745,9 +1745,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns the exit code: 0 for a completed run, 1 for a run that stopped before its stop
     rule (its files are written), 2 for bad input or an output directory that cannot be used
     (reported as one line ``partfrac: error: ...`` on stderr), 3 if an output file could not
-    be written (one line naming the file and the system's error), 130 if interrupted. Input is checked, and the
-    specimen built, before the run starts; an exception raised during the run itself is a
-    bug and propagates with its traceback.
+    be written (one line naming the file and the system's error), 130 if interrupted. Input
+    is checked, and the specimen built, before the run starts; an exception raised during the
+    run itself is a bug and propagates with its traceback.
     """
     try:
         try:

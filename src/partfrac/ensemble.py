@@ -1877,6 +1877,11 @@ def prepare(args: argparse.Namespace) -> Callable[[], int]:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise EnsembleCaseError("out_dir", "a folder", _Said(f"the existing file {out}"))
+    from partfrac.run_directory import RunDirectory
+
+    # the top folder, locked while the ensemble runs (its realisations' folders are its own)
+    run_dir = RunDirectory(out, outputs=(), command="ensemble", study=True)
+    run_dir.preflight()
 
     def job() -> int:
         say = None if args.quiet else print
@@ -1897,7 +1902,7 @@ def prepare(args: argparse.Namespace) -> Callable[[], int]:
             print(_report_text(s))
         return 0 if s.status == "completed" else 1
 
-    return job
+    return run_dir.guarded(job)
 
 
 def main_from_args(args: argparse.Namespace) -> int:
@@ -1905,7 +1910,14 @@ def main_from_args(args: argparse.Namespace) -> int:
     realisation complete, 1 some failed, 2 bad input reported as one line on stderr)."""
     try:
         job = prepare(args)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, PartfracError) as exc:
         print(_error_line(exc), file=sys.stderr)
         return 2
-    return job()
+    try:
+        return job()
+    except OSError as exc:  # an output that could not be written (disk full)
+        print(_error_line(exc), file=sys.stderr)
+        return 3
+    except PartfracError as exc:  # the folder locked by another run
+        print(_error_line(exc), file=sys.stderr)
+        return 2

@@ -33,7 +33,7 @@ from partfrac.analysis.wall import wall_effect
 from partfrac.api import run
 from partfrac.geometry.gradation import PAPER_DIAMETERS, paper_gradation
 from partfrac.geometry.particles import Particles
-from partfrac.io.files import jsonable
+from partfrac.io.files import atomic_path, jsonable
 from partfrac.plots import analysis_plots as aplots
 from partfrac.results.result import Result
 from partfrac.specimens.tension import Specimen, direct_tension
@@ -71,10 +71,10 @@ _plain = jsonable  # JSON-ready Python: numpy to lists/numbers, NaN/inf to None
 
 
 def _write_json(path: Path, data: Any) -> Path:
+    """``data`` as indented JSON, written atomically (:func:`partfrac.io.files.atomic_path`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(_plain(data), indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(_plain(data), indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return path
 
 
@@ -326,7 +326,8 @@ def elastic_study(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "summary.json", summary)
-    aplots.plot_elastic_regression(elastic_constants(result), out / "elastic_regression.png")
+    with atomic_path(out / "elastic_regression.png") as tmp:
+        aplots.plot_elastic_regression(elastic_constants(result), tmp)
     return summary
 
 
