@@ -314,10 +314,13 @@ def test_resume_keeps_its_own_files(tmp_path: Path, capsys: pytest.CaptureFixtur
     curve = (out / "curve.csv").read_bytes()
     assert (out / "checkpoint.npz").is_file()
     capsys.readouterr()
+    leftover = out / ".history.0123456789ab.tmp.h5"  # of a write killed before the resume
+    leftover.write_bytes(b"partial")
     assert main(["run", "--resume", str(out), "--quiet"]) == 0
     assert "moved" not in capsys.readouterr().err
     assert not (out / "previous").exists()
     assert (out / "curve.csv").read_bytes() == curve
+    assert not leftover.exists()
 
 
 # ---------------------------------------------------------------------------- inputs
@@ -476,3 +479,17 @@ def test_a_home_output_dir_outside_the_run_files_folder_is_refused(
     line = one_error_line(capsys)
     assert "output.dir" in line and '"~/x"' in line
     assert not (home / "x").exists() and not (tmp_path / "cases" / "~").exists()
+
+
+def test_a_failing_write_of_elastic_is_exit_3_naming_the_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _enospc_on(monkeypatch, "partfrac.plots.analysis_plots", "plot_elastic_regression")
+    out = tmp_path / "el"
+    assert main(["elastic", "--specimen", "2A", "--out", str(out), "--quiet"]) == 3
+    line = one_error_line(capsys)
+    assert line == (
+        f"partfrac: error: could not write {out / 'elastic_regression.png'}: "
+        "No space left on device"
+    )
+    assert not any(is_temporary(p.name) for p in out.iterdir())
