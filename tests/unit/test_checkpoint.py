@@ -93,7 +93,10 @@ def test_checkpoint_holds_plain_arrays_only(tmp_path: Path, spec_2a: Specimen) -
     interrupted(spec_2a, path, at_step=10)
     with np.load(path, allow_pickle=False) as npz:
         for key in npz.files:
-            assert npz[key].dtype.kind in "biufU", key
+            if key in ("meta", "digest"):  # the JSON description and its SHA-256
+                assert npz[key].dtype.kind == "U" and npz[key].ndim == 0, key
+            else:
+                assert npz[key].dtype.kind in "biuf", key
 
 
 class _Payload:
@@ -180,26 +183,20 @@ def test_a_failed_write_leaves_the_previous_checkpoint(
     assert os.access(path, os.R_OK)
 
 
-def test_a_checkpoint_without_the_newer_fields_is_read_with_their_defaults(
+def test_a_checkpoint_without_a_field_is_refused_not_defaulted(
     tmp_path: Path, spec_2a: Specimen
 ) -> None:
-    """A checkpoint written before a state field existed (e.g. ``face_ap``, ``tangent_H``:
-    fields with a default factory) resumes with the field's default."""
+    """A checkpoint lacking a state field that has a default (e.g. ``face_ap``, ``tangent_H``)
+    is refused: resuming with the default would continue to a different curve."""
     good = tmp_path / "good.npz"
     interrupted(spec_2a, good, at_step=10)
     with np.load(good, allow_pickle=False) as npz:
         arrays = {k: npz[k] for k in npz.files}
-    for name in ("face_key", "face_ids", "face_marks", "face_ap", "tangent_H", "tangent_digest"):
-        arrays.pop(f"state.{name}", None)
-    old = tmp_path / "old.npz"
-    np.savez(old, **arrays)
-    ck = read_checkpoint(old, spec_2a.problem)
-    assert ck.state.face_ap.size == 0 and ck.state.tangent_H.size == 0
-    resumed = partfrac.run(spec_2a, resume=ck.state)
-    full = partfrac.run(spec_2a)
-    assert resumed.status == full.status == "completed"
-    # without the saved face factor the first increment factors afresh: round-off only
-    assert abs(resumed.peak_load - full.peak_load) <= 1e-9 * full.peak_load
+    for name in ("face_ap", "tangent_H"):
+        old = tmp_path / f"without_{name}.npz"
+        np.savez(old, **{k: v for k, v in arrays.items() if k != f"state.{name}"})
+        with pytest.raises(CheckpointError, match=f"field '{name}' is missing"):
+            read_checkpoint(old, spec_2a.problem)
 
 
 def test_the_writer_writes_each_kept_snapshot_once(tmp_path: Path, spec_2a: Specimen) -> None:

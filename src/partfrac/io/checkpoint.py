@@ -4,10 +4,11 @@ A checkpoint holds the whole :class:`~partfrac.solvers.events.DriverState` after
 its arrays (displacements, strut histories, released forces, the factored reference ``s_ref``
 of the low-rank solver, ...), the step table and strut-state changes recorded so far, and
 the field snapshots kept so far, flattened into plain numeric arrays; the scalars (control,
-load, work, peak, counters, status, ...) and a description of the run (format version, the
-resolved configuration, a fingerprint of the problem) go into one JSON string. It is one
-``.npz`` file written with ``allow_pickle=False`` and read with ``allow_pickle=False``: a
-checkpoint never executes or unpickles anything, and one holding an object array is refused.
+load, work, peak, counters, status, ...), a description of the run (format version, the
+resolved configuration, a fingerprint of the problem) and the list of the arrays with their
+dtypes, shapes and SHA-256 digests go into one JSON text, itself sealed by its SHA-256. It is
+one ``.npz`` file written with ``allow_pickle=False``; :mod:`partfrac.io.checkpoint_read`
+reads it back, refusing whatever is missing, altered or unsafe.
 
 Writing is atomic: the file is written to a temporary name in the same directory, flushed to
 disk, then moved over the previous checkpoint with :func:`os.replace`, so a run killed in
@@ -20,7 +21,11 @@ therefore writes each of them once, to its own file in a folder beside the check
 its arrays in the name), and the checkpoint names the files it needs with their digests;
 files no checkpoint needs any more are removed after the checkpoint has been replaced. A
 reader checks every file against its digest. :func:`write_checkpoint` without a store writes
-one self-contained file, the snapshots inside, as before.
+one self-contained file, the snapshots inside.
+
+The writer writes and deletes only inside the run's directory: the folder of snapshots must
+be a real folder there (a symbolic link is refused, :func:`check_checkpoint_location`), and
+only regular files are replaced or deleted (:mod:`partfrac.io.files`).
 
 The driver is exactly resumable: :meth:`partfrac.solvers.events.EventDriver.run` with
 ``resume=read_checkpoint(...).state`` continues to the same result, bit for bit, as the run
@@ -31,21 +36,32 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import hashlib
 import json
 import os
-import zipfile
+import stat
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from partfrac.errors import PartfracError
-from partfrac.io.files import atomic_path
-from partfrac.loading.problem import Problem
-from partfrac.results.history import STEP_COLUMNS, History, Snapshot
+from partfrac.errors import OutputPathError
+from partfrac.io.checkpoint_read import (
+    CHECKPOINT_FORMAT,
+    CHECKPOINT_VERSION,
+    RECORDS,
+    SNAPSHOT_FIELDS,
+    Checkpoint,
+    CheckpointError,
+    meta_digest,
+    problem_fingerprint,
+    read_checkpoint,
+    snapshot_digest,
+    snapshot_folder,
+)
+from partfrac.io.files import atomic_path, check_replaceable, describe_mode, inside, remove_file
+from partfrac.io.safe_npz import array_digest
+from partfrac.results.history import Snapshot
 from partfrac.solvers.events import DriverState
 
 __all__ = [
@@ -54,96 +70,13 @@ __all__ = [
     "Checkpoint",
     "CheckpointError",
     "CheckpointWriter",
+    "check_checkpoint_location",
     "problem_fingerprint",
     "read_checkpoint",
     "remove_checkpoint",
     "snapshot_folder",
     "write_checkpoint",
 ]
-
-CHECKPOINT_FORMAT = "partfrac-checkpoint"
-CHECKPOINT_VERSION = 1
-
-#: Fields of DriverState that are not plain arrays or scalars.
-_RECORDS = ("history", "snapshots")
-#: Array dtype kinds a checkpoint may hold (bool, integers, floats, fixed-width text).
-_PLAIN_KINDS = frozenset("biufU")
-_SNAPSHOT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot))
-
-
-class CheckpointError(PartfracError, ValueError):
-    """A checkpoint file that cannot be used (missing, corrupt, foreign, or not this run's)."""
-
-
-@dataclass(frozen=True)
-class Checkpoint:
-    """A checkpoint read back: the driver state and the run's description.
-
-    Attributes
-    ----------
-    state
-        The :class:`~partfrac.solvers.events.DriverState` to pass as ``resume``.
-    meta
-        ``format``, ``version``, ``partfrac_version``, ``step`` (last recorded step),
-        ``fingerprint`` (of the problem), ``config`` (the resolved run configuration, or
-        None), and whatever else the writer was given.
-    """
-
-    state: DriverState
-    meta: Mapping[str, Any]
-    path: Path | None = None
-
-    @property
-    def step(self) -> int:
-        return int(self.meta["step"])
-
-    @property
-    def config(self) -> Mapping[str, Any] | None:
-        return self.meta.get("config")  # type: ignore[no-any-return]
-
-    def check(self, problem: Problem, path: str | os.PathLike[str] = "checkpoint") -> None:
-        """Check that the checkpoint belongs to ``problem``: the same fingerprint (see
-        :func:`problem_fingerprint`) and arrays of its sizes.
-
-        Raises
-        ------
-        CheckpointError
-            If it does not.
-        """
-        p = Path(path) if self.path is None else self.path
-        if self.meta.get("fingerprint") not in (None, problem_fingerprint(problem)):
-            raise CheckpointError(
-                f"{p}: the checkpoint belongs to another problem: the specimen rebuilt from "
-                "the configuration differs from the one that was run (was the particle file "
-                "changed?)"
-            )
-        _check_sizes(p, self.state, problem)
-
-
-def problem_fingerprint(problem: Problem) -> str:
-    """SHA-256 of the arrays that define ``problem`` (geometry, struts, supports, law): equal
-    for the same specimen rebuilt from the same configuration and seed."""
-    net, law = problem.network, problem.law
-    h = hashlib.sha256()
-    parts = [
-        net.particles.centres,
-        net.particles.radii,
-        net.node_ids,
-        net.pairs,
-        problem.prescribed,
-        problem.pattern,
-        problem.removed_ids,
-    ]
-    parts += [getattr(law, name) for name in ("S", "P_t", "d_p", "d_f", "k_s", "snapback")]
-    if problem.transform is not None:
-        T = problem.T
-        parts += [problem.g, T.data, T.indices, T.indptr]
-    parts += [problem.gauges[k] for k in sorted(problem.gauges)]
-    for arr in parts:
-        a = np.ascontiguousarray(arr)
-        h.update(str((a.dtype.str, a.shape)).encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
 
 
 def _scalar(value: Any) -> Any:
@@ -154,38 +87,57 @@ def _scalar(value: Any) -> Any:
 
 def _snapshot_arrays(prefix: str, snaps: list[Snapshot], out: dict[str, np.ndarray]) -> None:
     """Stack snapshots field by field: ``<prefix>.step`` (k,), ``<prefix>.u`` (k, n, dim), ..."""
-    for name in _SNAPSHOT_FIELDS:
+    for name in SNAPSHOT_FIELDS:
         values = [np.asarray(getattr(s, name)) for s in snaps]
         if values:
             out[f"{prefix}.{name}"] = np.stack(values)
 
 
-def snapshot_folder(path: str | os.PathLike[str]) -> Path:
-    """The folder of the kept snapshots beside the checkpoint ``path``
-    (``checkpoint.npz`` → ``checkpoint.snapshots``)."""
+def check_checkpoint_location(path: str | os.PathLike[str]) -> Path:
+    """Check that the checkpoint ``path`` and its folder of snapshots may be written: the
+    checkpoint absent or a regular file, the folder absent or a real folder (not a symbolic
+    link), both inside the checkpoint's directory once links are resolved; returns the folder.
+
+    Raises
+    ------
+    OutputPathError
+        Naming the entry and what it is.
+    """
     p = Path(path)
-    return p.with_name(f"{p.stem}.snapshots")
+    check_replaceable(p)
+    folder = inside(p.parent, snapshot_folder(p).name)
+    try:
+        mode = os.lstat(folder).st_mode
+    except FileNotFoundError:
+        return folder
+    if not stat.S_ISDIR(mode):
+        raise OutputPathError(
+            f"out: {folder} is {describe_mode(mode)}; partfrac keeps the checkpoint's "
+            "snapshots only in a real folder inside the output directory: remove it or "
+            "choose another output"
+        )
+    return folder
 
 
 def remove_checkpoint(path: str | os.PathLike[str]) -> None:
-    """Remove the checkpoint ``path`` and its folder of snapshots, where they exist."""
-    Path(path).unlink(missing_ok=True)
-    folder = snapshot_folder(path)
-    if folder.is_dir():
-        for f in folder.glob("*.npz"):
-            f.unlink(missing_ok=True)
-        with contextlib.suppress(OSError):  # not empty: files that are not ours stay
-            folder.rmdir()
+    """Remove the checkpoint ``path`` and its folder of snapshots, where they exist: regular
+    files inside the checkpoint's directory only (see :func:`check_checkpoint_location`).
 
-
-def _snapshot_digest(snap: Snapshot) -> str:
-    """SHA-256 of a snapshot's arrays (names, dtypes, shapes and bytes)."""
-    h = hashlib.sha256()
-    for name in _SNAPSHOT_FIELDS:
-        a = np.ascontiguousarray(getattr(snap, name))
-        h.update(str((name, a.dtype.str, a.shape)).encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
+    Raises
+    ------
+    OutputPathError
+        If the checkpoint or its folder is something else (nothing is removed then).
+    """
+    p = Path(path)
+    folder = check_checkpoint_location(p)
+    remove_file(p.parent, p.name)
+    if not folder.is_dir():
+        return
+    for f in sorted(folder.iterdir()):
+        if f.suffix == ".npz" and stat.S_ISREG(os.lstat(f).st_mode):
+            remove_file(folder, f.name)
+    with contextlib.suppress(OSError):  # not empty: entries that are not ours stay
+        folder.rmdir()
 
 
 def _snapshot_file(snap: Snapshot, digest: str) -> str:
@@ -203,16 +155,19 @@ def _write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
 
 class _SnapshotStore:
     """The kept snapshots of one writer, one file each in :func:`snapshot_folder`: each
-    snapshot is written the first time a checkpoint needs it (its digest computed once)."""
+    snapshot is written the first time a checkpoint needs it (its digest computed once).
+    ``path`` is the checkpoint's file."""
 
-    def __init__(self, folder: Path) -> None:
-        self.folder = folder
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.folder = snapshot_folder(path)
         self._known: dict[int, tuple[Snapshot, str]] = {}  # step → (snapshot, its digest)
         self.files: dict[str, str] = {}  # the last save's file names → digests
 
     def save(self, snaps: list[Snapshot]) -> dict[str, str]:
         """Write the files of ``snaps`` not written yet; their names → digests."""
-        self.folder.mkdir(parents=True, exist_ok=True)
+        check_checkpoint_location(self.path)
+        self.folder.mkdir(exist_ok=True)
         known: dict[int, tuple[Snapshot, str]] = {}
         files: dict[str, str] = {}
         for snap in snaps:
@@ -221,11 +176,11 @@ class _SnapshotStore:
                 digest = old[1]
                 name = _snapshot_file(snap, digest)
             else:
-                digest = _snapshot_digest(snap)
+                digest = snapshot_digest(snap)
                 name = _snapshot_file(snap, digest)
-                path = self.folder / name
-                if not path.exists():  # the same name holds the same arrays
-                    fields = {k: np.asarray(getattr(snap, k)) for k in _SNAPSHOT_FIELDS}
+                path = inside(self.folder, name)
+                if not _is_regular(path):  # a regular file of this name holds these arrays
+                    fields = {k: np.asarray(getattr(snap, k)) for k in SNAPSHOT_FIELDS}
                     _write_npz(path, fields)
             known[snap.step] = (snap, digest)
             files[name] = digest
@@ -235,10 +190,18 @@ class _SnapshotStore:
 
     def prune(self) -> None:
         """Remove the snapshot files that the last :meth:`save` did not name (once the
-        checkpoint naming them has replaced the previous one)."""
+        checkpoint naming them has replaced the previous one); regular files only."""
+        check_checkpoint_location(self.path)
         for f in self.folder.glob("step_*.npz"):
-            if f.name not in self.files:
-                f.unlink(missing_ok=True)
+            if f.name not in self.files and _is_regular(f):
+                remove_file(self.folder, f.name)
+
+
+def _is_regular(path: Path) -> bool:
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except FileNotFoundError:
+        return False
 
 
 def _state_arrays(
@@ -247,7 +210,7 @@ def _state_arrays(
     arrays: dict[str, np.ndarray] = {}
     scalars: dict[str, Any] = {}
     for f in dataclasses.fields(DriverState):
-        if f.name in _RECORDS:
+        if f.name in RECORDS:
             continue
         value = getattr(state, f.name)
         if isinstance(value, np.ndarray):
@@ -288,8 +251,11 @@ def _state_arrays(
             "last": keeper.last is not None,
             **stored,
         },
+        "arrays": {k: [a.dtype.str, list(a.shape), array_digest(a)] for k, a in arrays.items()},
     }
-    arrays["meta"] = np.array(json.dumps(info, allow_nan=True))
+    text = json.dumps(info, allow_nan=True)
+    arrays["meta"] = np.array(text)
+    arrays["digest"] = np.array(meta_digest(text))
     return arrays
 
 
@@ -341,212 +307,9 @@ class CheckpointWriter:
         self.meta = dict(meta or {})
         self.n_written = 0
         self.last_step = -1
-        self.store = _SnapshotStore(snapshot_folder(self.path))
+        self.store = _SnapshotStore(self.path)
 
     def __call__(self, state: DriverState) -> None:
         write_checkpoint(self.path, state, meta=self.meta, store=self.store)
         self.n_written += 1
         self.last_step = state.history.n_steps - 1
-
-
-def _load_all(p: Path) -> dict[str, np.ndarray]:
-    try:
-        npz = np.load(p, allow_pickle=False)
-    except FileNotFoundError:
-        raise CheckpointError(f"{p}: no checkpoint file") from None
-    except IsADirectoryError:
-        raise CheckpointError(f"{p}: expected a checkpoint file, got a directory") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise CheckpointError(f"{p}: not a readable checkpoint ({exc})") from None
-    if not isinstance(npz, np.lib.npyio.NpzFile):
-        raise CheckpointError(f"{p}: expected an .npz checkpoint, got a single array")
-    out: dict[str, np.ndarray] = {}
-    with npz:
-        for key in npz.files:
-            try:
-                arr = npz[key]
-            except ValueError as exc:  # an object array: it would need unpickling
-                raise CheckpointError(
-                    f"{p}: entry {key!r} cannot be read without unpickling ({exc}); refused: "
-                    "a checkpoint holds plain numeric arrays only"
-                ) from None
-            except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-                raise CheckpointError(f"{p}: entry {key!r} is corrupt ({exc})") from None
-            if arr.dtype.kind not in _PLAIN_KINDS or arr.dtype.hasobject:
-                raise CheckpointError(
-                    f"{p}: entry {key!r} has dtype {arr.dtype}; refused: a checkpoint holds "
-                    "plain numeric arrays only"
-                )
-            out[key] = arr
-    return out
-
-
-def _snapshots(
-    p: Path, arrays: Mapping[str, np.ndarray], prefix: str, count: int
-) -> list[Snapshot]:
-    if count == 0:
-        return []
-    try:
-        fields = {name: arrays[f"{prefix}.{name}"] for name in _SNAPSHOT_FIELDS}
-    except KeyError as exc:
-        raise CheckpointError(f"{p}: snapshot entry {exc.args[0]!r} is missing") from None
-    if any(a.ndim < 1 or a.shape[0] != count for a in fields.values()):
-        raise CheckpointError(f"{p}: the {prefix} snapshots do not have {count} rows each")
-    steps = fields["step"]
-    return [
-        Snapshot(
-            step=int(steps[i]),
-            **{name: np.array(fields[name][i]) for name in _SNAPSHOT_FIELDS if name != "step"},
-        )
-        for i in range(count)
-    ]
-
-
-def _stored_snapshots(p: Path, sinfo: Mapping[str, Any]) -> list[Snapshot]:
-    """The kept snapshots a checkpoint names in its folder, each checked against its digest."""
-    try:
-        folder = p.parent / str(sinfo["folder"])
-        files = {str(k): str(v) for k, v in dict(sinfo["files"]).items()}
-        count = int(sinfo["kept"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{p}: incomplete checkpoint ({exc!r})") from None
-    if Path(folder.name).name != str(sinfo["folder"]):  # a name beside the checkpoint only
-        raise CheckpointError(f"{p}: the snapshot folder {sinfo['folder']!r} is not beside it")
-    if len(files) != count or any(Path(name).name != name for name in files):
-        raise CheckpointError(f"{p}: the list of snapshot files does not match its count")
-    snaps = []
-    for name, digest in files.items():
-        f = folder / name
-        if not f.is_file():
-            raise CheckpointError(f"{p}: the snapshot file {f} is missing")
-        arrays = _load_all(f)
-        try:
-            snap = Snapshot(
-                step=int(arrays["step"]),
-                **{k: np.array(arrays[k]) for k in _SNAPSHOT_FIELDS if k != "step"},
-            )
-        except KeyError as exc:
-            raise CheckpointError(f"{f}: snapshot entry {exc.args[0]!r} is missing") from None
-        except (TypeError, ValueError) as exc:
-            raise CheckpointError(f"{f}: not a snapshot file ({exc})") from None
-        if _snapshot_digest(snap) != digest:
-            raise CheckpointError(
-                f"{f}: the snapshot file does not match the checkpoint (its digest differs)"
-            )
-        snaps.append(snap)
-    return sorted(snaps, key=lambda s: s.step)
-
-
-def read_checkpoint(path: str | os.PathLike[str], problem: Problem | None = None) -> Checkpoint:
-    """Read a checkpoint written by :func:`write_checkpoint`.
-
-    Parameters
-    ----------
-    path
-        The ``.npz`` file.
-    problem
-        If given, the checkpoint must belong to it: same fingerprint (see
-        :func:`problem_fingerprint`), and arrays of its sizes.
-
-    Raises
-    ------
-    CheckpointError
-        (a ``ValueError``) if the file is missing or corrupt, holds an object array (refused:
-        nothing is unpickled), is not a partfrac checkpoint or of an unknown version, lacks a
-        field of the driver state, or belongs to another problem.
-    """
-    p = Path(path)
-    arrays = _load_all(p)
-    if "meta" not in arrays or arrays["meta"].dtype.kind != "U" or arrays["meta"].ndim != 0:
-        raise CheckpointError(f"{p}: not a partfrac checkpoint (no meta entry)")
-    try:
-        meta = json.loads(str(arrays["meta"]))
-    except ValueError as exc:
-        raise CheckpointError(f"{p}: the meta entry is not JSON ({exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{p}: not a partfrac checkpoint (format {meta.get('format')!r})")
-    if meta.get("version") != CHECKPOINT_VERSION:
-        raise CheckpointError(
-            f"{p}: checkpoint version {meta.get('version')!r}; this partfrac reads version "
-            f"{CHECKPOINT_VERSION} only"
-        )
-    try:
-        scalars = dict(meta["scalars"])
-        hinfo, sinfo = dict(meta["history"]), dict(meta["snapshots"])
-        columns = list(hinfo["columns"])
-        gauges = tuple(columns[len(STEP_COLUMNS) :])
-        if columns[: len(STEP_COLUMNS)] != list(STEP_COLUMNS):
-            raise CheckpointError(
-                f"{p}: step columns {columns} differ from this partfrac's {list(STEP_COLUMNS)}"
-            )
-        rows = {c: arrays[f"history.{c}"].astype(np.float64).tolist() for c in columns}
-        changes = arrays["history.state_changes"].astype(np.int64)
-        kwargs: dict[str, Any] = {}
-        for f in dataclasses.fields(DriverState):
-            if f.name in _RECORDS:
-                continue
-            key = f"state.{f.name}"
-            if key in arrays:
-                kwargs[f.name] = np.array(arrays[key])
-            elif f.name in scalars:
-                kwargs[f.name] = scalars[f.name]
-            elif (
-                f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
-            ):
-                continue  # a field newer than the checkpoint: its default
-            else:
-                raise CheckpointError(f"{p}: the driver state field {f.name!r} is missing")
-        history = History(
-            n_struts=int(hinfo["n_struts"]),
-            rows=rows,
-            _changes=[changes.reshape(-1, 3)] if changes.size else [],
-            gauges=gauges,
-        )
-        keeper = _keeper(int(sinfo["limit"]))
-        keeper.stride = int(sinfo["stride"])
-    except CheckpointError:
-        raise
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{p}: incomplete checkpoint ({exc!r})") from None
-    if "files" in sinfo:
-        kept = _stored_snapshots(p, sinfo)
-    else:
-        kept = _snapshots(p, arrays, "kept", int(sinfo["kept"]))
-    keeper.kept = {s.step: s for s in kept}
-    peak = _snapshots(p, arrays, "peak", 1 if sinfo["peak"] else 0)
-    last = _snapshots(p, arrays, "last", 1 if sinfo["last"] else 0)
-    keeper.peak = peak[0] if peak else None
-    keeper.last = last[0] if last else None
-    if hinfo.get("has_snapshots"):
-        history.snapshots = keeper.collect()
-    state = DriverState(history=history, snapshots=keeper, **kwargs)
-    _check_sizes(p, state, None)
-    ck = Checkpoint(state=state, meta=meta, path=p)
-    if problem is not None:
-        ck.check(problem)
-    return ck
-
-
-def _keeper(limit: int) -> Any:
-    """An empty snapshot keeper of the driver (the class is private to the driver module)."""
-    from partfrac.solvers import events
-
-    return events._SnapshotKeeper(limit)
-
-
-def _check_sizes(p: Path, state: DriverState, problem: Problem | None) -> None:
-    m = state.history.n_struts
-    n_steps = state.history.n_steps
-    if any(len(v) != n_steps for v in state.history.rows.values()):
-        raise CheckpointError(f"{p}: the step columns have different lengths")
-    per_strut = ("kappa", "extra", "F_ext", "rate_sign", "prev_active", "last_soft", "states")
-    bad = [n for n in per_strut if np.shape(getattr(state, n)) != (m,)]
-    if bad:
-        raise CheckpointError(f"{p}: the arrays {bad} do not have one value per strut ({m})")
-    if problem is None:
-        return
-    if m != problem.network.n_struts or state.u.shape != (problem.n_dof,):
-        raise CheckpointError(
-            f"{p}: the checkpoint has {m} struts and {state.u.size} DOFs, the problem "
-            f"{problem.network.n_struts} and {problem.n_dof}"
-        )
