@@ -1018,6 +1018,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     import partfrac
     from partfrac.io.checkpoint import (
         CheckpointWriter,
+        check_checkpoint_location,
         problem_fingerprint,
         read_checkpoint,
         remove_checkpoint,
@@ -1034,6 +1035,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     config = cfg.to_dict()
     state = None
     checkpoint_path = inside(out, CHECKPOINT_FILE)
+    check_checkpoint_location(checkpoint_path)  # before the run: nothing outside is touched
     if resume_dir is not None:
         ck = read_checkpoint(checkpoint_path)
         saved = ck.config

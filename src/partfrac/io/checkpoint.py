@@ -105,18 +105,18 @@ def check_checkpoint_location(path: str | os.PathLike[str]) -> Path:
     """
     p = Path(path)
     check_replaceable(p)
-    folder = inside(p.parent, snapshot_folder(p).name)
+    folder = snapshot_folder(p)
     try:
         mode = os.lstat(folder).st_mode
     except FileNotFoundError:
-        return folder
+        mode = stat.S_IFDIR
     if not stat.S_ISDIR(mode):
         raise OutputPathError(
             f"out: {folder} is {describe_mode(mode)}; partfrac keeps the checkpoint's "
             "snapshots only in a real folder inside the output directory: remove it or "
             "choose another output"
         )
-    return folder
+    return inside(p.parent, folder.name)
 
 
 def remove_checkpoint(path: str | os.PathLike[str]) -> None:
