@@ -50,8 +50,12 @@ Engines
 Nothing lost
     Each realisation is written into ``out_dir/.tmp-<name>-<pid>``, moved to
     ``out_dir/<name>`` with :func:`os.replace`, and then marked complete by ``done.json``
-    (its record, written atomically, last). A rerun skips realisations whose ``done.json`` is
-    readable (and refuses, naming the folder, one written for a different case). A failed
+    (its record, with the SHA-256 of each of its files and of the record, written
+    atomically, last; see :mod:`partfrac.io.done_marker`). A rerun skips a realisation only
+    if its ``done.json`` is readable and its files agree with it: every file there with the
+    bytes recorded, the record's numbers those of its ``summary.json``; a realisation whose
+    files are missing, truncated or altered is run again, with one line saying so (and a
+    folder written for a different case is refused, naming it). A failed
     attempt leaves its ``.tmp-`` folder (with ``error.txt`` if it raised; without, if its
     process died), which is how later attempts, on any engine, count the earlier ones.
     A realisation whose attempt failed is rerun up to ``retries`` times:
@@ -792,8 +796,9 @@ def _teardown_marker(out: Path, name: str, pid: int, active: bool) -> Iterator[N
 def _attempt(task: _Task) -> dict[str, Any]:
     """Run one realisation and write its folder; returns its record (also in ``done.json``)."""
     from partfrac.api import run
+    from partfrac.io.done_marker import write_done
     from partfrac.io.particles_csv import write_particles_csv
-    from partfrac.io.run_files import atomic_path, write_curve_csv, write_run, write_summary_json
+    from partfrac.io.run_files import write_curve_csv, write_run, write_summary_json
     from partfrac.specimens.tension import direct_tension
     from partfrac.studies import _run_record
 
@@ -856,41 +861,64 @@ def _attempt(task: _Task) -> dict[str, Any]:
             (tmp / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
             raise
         final = out / r.name
-        _remove_tree(final)  # an incomplete folder (no done.json) of an earlier attempt
+        _remove_tree(final)  # an incomplete or damaged folder of an earlier attempt
         os.replace(tmp, final)
-        with atomic_path(final / "done.json") as t:
-            t.write_text(json.dumps(_plain(record), indent=2, allow_nan=False) + "\n", "utf-8")
+        write_done(final, record)  # sealed by the digests of the files it stands for
     return record
 
 
-def _read_done(out: Path, r: Realisation, identity: Mapping[str, Any]) -> dict[str, Any] | None:
+def _read_done(
+    out: Path,
+    r: Realisation,
+    identity: Mapping[str, Any],
+    say: Callable[[str], None] | None = None,
+) -> dict[str, Any] | None:
     """The record of a complete realisation folder, None if it is not complete.
+
+    Complete means that ``done.json`` is there and its files agree with it (see
+    :func:`partfrac.io.done_marker.check_done`): every file it stands for is there with the
+    bytes it records, and its numbers are those of the folder's ``summary.json``. A folder
+    marked complete that is not is reported to ``say`` in one line (it is run again).
 
     Raises
     ------
     EnsembleCaseError
         If the folder holds a realisation of a different case.
     """
-    path = out / r.name / "done.json"
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    from partfrac.io.done_marker import check_done, read_done
+
+    folder = out / r.name
+    sealed = read_done(folder)
+    if isinstance(sealed, str):
+        if sealed and say is not None:
+            say(f"{r.name}: run again: {sealed}")
         return None
-    if not isinstance(record, dict) or record.get("name") != r.name or "case" not in record:
+    if sealed.get("name") != r.name or not isinstance(sealed.get("case"), dict):
+        if say is not None:
+            say(f"{r.name}: run again: its done.json is not the record of {r.name}")
         return None
-    if record["case"] != identity:
+    if sealed["case"] != identity:
         diff = sorted(
             k
-            for k in set(identity) | set(record["case"])
-            if identity.get(k) != record["case"].get(k)
+            for k in set(identity) | set(sealed["case"])
+            if identity.get(k) != sealed["case"].get(k)
         )
         k = diff[0]
         raise EnsembleCaseError(
             "out_dir",
             f"realisations of this case ({k} = {identity.get(k)!r}) or a fresh folder",
-            _Said(f"{path.parent} made with {k} = {record['case'].get(k)!r}"),
+            _Said(f"{folder} made with {k} = {sealed['case'].get(k)!r}"),
         )
-    return record
+    problem = check_done(folder, sealed)
+    own = {"index": r.index, "props_index": r.props_index, "size": r.size, "seed": r.seed}
+    wrong = [k for k, v in own.items() if sealed.get(k) != v]
+    if not problem and wrong:
+        problem = f"its done.json says {wrong[0]} = {sealed.get(wrong[0])!r}, not {own[wrong[0]]!r}"
+    if problem:
+        if say is not None:
+            say(f"{r.name}: run again: {problem}")
+        return None
+    return {k: v for k, v in sealed.items() if k not in ("digests", "record_digest")}
 
 
 # ---------------------------------------------------------------------------- engines
@@ -1536,7 +1564,7 @@ def run_ensemble(
     identities = {r.name: _identity(case, r) for r in reals}
     done: dict[str, dict[str, Any]] = {}
     for r in reals:
-        rec = _read_done(out, r, identities[r.name])
+        rec = _read_done(out, r, identities[r.name], progress)
         if rec is not None:
             done[r.name] = rec
     skipped = set(done)
