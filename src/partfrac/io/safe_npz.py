@@ -7,9 +7,9 @@
 - only plain numeric entries (bool, integers, floats), or 0-d text entries named by the
   caller; structured, complex, date and text arrays are refused;
 - with bounded sizes: the size an entry's header declares must be the size of the data the
-  archive holds for it (stored, not compressed, no larger than the file), checked before
-  anything is allocated, so a header declaring an absurd shape is refused instead of
-  exhausting memory;
+  archive holds for it (stored, not compressed), and the entries together no larger than the
+  file, checked before anything is allocated, so a header declaring an absurd shape (or an
+  archive listing the same bytes many times) is refused instead of exhausting memory;
 - with each entry's CRC-32 checked, and every failure raised as one :class:`NpzError`.
 
 :func:`array_digest` is the SHA-256 of an array's bytes (C order), as the writers record it.
@@ -86,6 +86,11 @@ def load_npz(path: str | os.PathLike[str], *, text: Collection[str] = ()) -> dic
                 infos = zf.infolist()
                 if len(infos) > MAX_ENTRIES:
                     raise NpzError(f"{p}: {len(infos)} entries, more than {MAX_ENTRIES}")
+                total = sum(info.file_size for info in infos)
+                if total > size:  # stored entries cannot overlap: they fit in the file
+                    raise NpzError(
+                        f"{p}: its entries declare {total} bytes, more than the file's {size}"
+                    )
                 out: dict[str, np.ndarray] = {}
                 for info in infos:
                     key = info.filename.removesuffix(".npy")
