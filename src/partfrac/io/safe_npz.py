@@ -86,6 +86,12 @@ def load_npz(path: str | os.PathLike[str], *, text: Collection[str] = ()) -> dic
                 infos = zf.infolist()
                 if len(infos) > MAX_ENTRIES:
                     raise NpzError(f"{p}: {len(infos)} entries, more than {MAX_ENTRIES}")
+                for info in infos:
+                    if info.compress_type != zipfile.ZIP_STORED:
+                        raise NpzError(
+                            f"{p}: entry {info.filename!r} is compressed; refused: partfrac "
+                            "writes them stored"
+                        )
                 total = sum(info.file_size for info in infos)
                 if total > size:  # stored entries cannot overlap: they fit in the file
                     raise NpzError(
