@@ -85,3 +85,20 @@ def test_a_marker_without_digests_is_run_again(first: Any, tmp_path: Path) -> No
     again = run_ensemble(CASE, SEEDS, out, workers=1, progress=lines.append)
     assert again.n_skipped == 5
     assert "1A_p0_seed0: run again: its done.json records no digests of its files" in lines
+
+
+def test_a_symlinked_realisation_folder_is_not_trusted(first: Any, tmp_path: Path) -> None:
+    """A realisation folder replaced by a symbolic link (to a complete copy elsewhere) is run
+    again in a folder of its own; what the link pointed to is left as it was."""
+    out = tmp_path / "ens"
+    shutil.copytree(first.out_dir, out)
+    elsewhere = tmp_path / "elsewhere"
+    shutil.move(out / "1A_p0_seed5", elsewhere)
+    (out / "1A_p0_seed5").symlink_to(elsewhere)
+    before = {p.name: p.read_bytes() for p in elsewhere.iterdir()}
+    lines: list[str] = []
+    again = run_ensemble(CASE, SEEDS, out, workers=1, progress=lines.append)
+    assert again.n_skipped == 5
+    assert "1A_p0_seed5: run again: it is not a folder (a symbolic link is not followed)" in lines
+    assert not (out / "1A_p0_seed5").is_symlink() and (out / "1A_p0_seed5" / "done.json").is_file()
+    assert {p.name: p.read_bytes() for p in elsewhere.iterdir()} == before

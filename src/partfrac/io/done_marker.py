@@ -85,6 +85,8 @@ def read_done(folder: Path) -> dict[str, Any] | str:
     usable ("" if there is no marker at all)."""
     path = folder / DONE_FILE
     try:
+        if not stat.S_ISDIR(os.lstat(folder).st_mode):
+            return "it is not a folder (a symbolic link is not followed)"
         mode = os.lstat(path).st_mode
     except FileNotFoundError:
         return ""
