@@ -47,7 +47,8 @@ def test_the_command_refuses_a_symlinked_snapshot_folder(tmp_path: Path, outside
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("partfrac: error: "), proc.stderr
-    assert "checkpoint.snapshots is a symbolic link" in lines[0]
+    # the run directory's check of the output names or the checkpoint's own check refuses it
+    assert "checkpoint.snapshots" in lines[0] and "symbolic link" in lines[0], lines[0]
     assert tree(outside) == before  # nothing deleted, nothing written there
     assert sorted(p.name for p in out.iterdir()) == ["checkpoint.snapshots"]  # no run
 
