@@ -75,13 +75,23 @@ def test_history_is_self_describing(tmp_path: Path, run_1a) -> None:
     specimen, result = run_1a
     path = write_history(tmp_path / "h.h5", result, particles=specimen.particles)
     with h5py.File(path, "r") as f:
-        assert set(f) == {"particles", "network", "law", "steps", "state_changes", "snapshots"}
+        assert set(f) == {
+            "particles",
+            "network",
+            "law",
+            "problem",
+            "steps",
+            "state_changes",
+            "final",
+            "snapshots",
+        }
         for key in ("schema_version", "partfrac_version", "seed", "config", "summary"):
             assert key in f.attrs, key
         assert f["steps/u"].attrs["unit"] == "mm" and f["steps/P"].attrs["unit"] == "N"
         assert f["steps/u"].maxshape == (None,)  # appendable
-        snap = f[f"snapshots/{result.peak_index}"]
+        snap = f[f"snapshots/step_{result.peak_index:06d}"]
         assert set(snap) == {"u", "delta", "kappa", "force", "state", "damage"}
+        assert snap.attrs["step"] == result.peak_index
         assert snap.attrs["P"] == result.peak_load
         json.loads(f.attrs["summary"])
 
@@ -91,7 +101,8 @@ def test_history_refuses_newer_and_foreign_files(tmp_path: Path, run_1a) -> None
     path = write_history(tmp_path / "h.h5", result)
     with h5py.File(path, "r+") as f:
         f.attrs["schema_version"] = SCHEMA_VERSION + 1
-    with pytest.raises(HistoryFileError, match=r"schema version 2 .*upgrade partfrac"):
+    newer = rf"schema version {SCHEMA_VERSION + 1} .*upgrade partfrac"
+    with pytest.raises(HistoryFileError, match=newer):
         read_history(path)
     with h5py.File(path, "r+") as f:
         f.attrs["schema_version"] = "one"

@@ -7,33 +7,58 @@ compressed), a single file per run, and read everywhere: ParaView, HDFView, h5du
 Julia, and Python through h5py. NetCDF-4 (the same HDF5 underneath) through xarray would
 pull pandas and xarray into the dependencies for no gain in what is stored.
 
+The file is complete: every figure of the run and its ParaView files can be made again from
+it alone (:mod:`partfrac.io.saved_run`), the truss nodes of a hybrid beam included.
+
 Layout (schema version :data:`SCHEMA_VERSION`)::
 
     /                       attrs: schema_version, partfrac_version, seed (-1: none),
-                                   config, summary, parameters (JSON strings), status, message
-    /particles              centres (n, 2) mm, radii (n,) mm, box (2,) mm,
-                            removed_ids (k,): particles not in the mechanical system
-    /network                pairs (m, 2) node indices, node_ids (n_nodes,) particle of each
-                            node, L_i, L_j, L_m (m,) mm, area (m,) mm²;
-                            attrs beta, gamma, thickness
-    /law                    S, P_t, d_p, d_f (m,): stiffness N/mm, strength N, elongations mm
+                                   config, summary, parameters, counters (JSON strings),
+                                   status, message
+    /particles              centres (n, dim) mm, radii (n,) mm, box (dim,) mm,
+                            removed_ids (k,): generated particles not in the mechanical system
+    /network                centres (n_nodes, dim) mm, radii (n_nodes,) mm, box (dim,) mm:
+                            every node (particles and truss nodes, whose radius is a
+                            pseudo-radius); truss (n_nodes,) 1 for a truss node of a hybrid
+                            beam, 0 for a particle; node_ids (n_nodes,) index of each node in
+                            the particles followed by the truss nodes; pairs (m, 2) node
+                            indices; L_i, L_j, L_m (m,) mm, area (m,) mm²;
+                            attrs beta, gamma, thickness (mm)
+    /law                    S, S_a (N/mm), L_m (mm), A (mm²), P_t (N), d_p, d_f (mm),
+                            k_s (N/mm), snapback (m,) 0/1, elastic (m,) 0/1 (if the law has
+                            struts that never soften); attrs G_f (N/mm), secant (0/1)
+    /problem                prescribed (k,) DOF indices, pattern (k,) mm/mm,
+                            node_sets/<name> node indices; attrs n_particles_total,
+                            n_removed, description (JSON)
     /steps/<column>         one (n_steps,) dataset per column of
-                            :data:`partfrac.results.history.STEP_COLUMNS`, attr ``unit``
+                            :data:`partfrac.results.history.STEP_COLUMNS` and per gauge, attr
+                            ``unit``; counts (:data:`COUNT_COLUMNS`) as int64, others float64;
+                            attr gauges (JSON)
     /state_changes          step, strut, state (k,): every change of a strut's state
-    /snapshots/<step>       u (n_nodes, 2) mm, delta (m,) mm, kappa (m,) mm, force (m,) N,
-                            state (m,), damage (m,) = dissipated energy / (G_f A);
-                            attrs step, u_control (mm), P (N)
+    /final                  u (n_nodes, dim) mm, kappa (m,) mm: the fields at the last step
+    /snapshots/step_<step>  step zero-padded to :attr:`name_digits` (attr of /snapshots), so
+                            that the groups list in step order; u (n_nodes, dim) mm,
+                            delta (m,) mm, kappa (m,) mm, force (m,) N, state (m,),
+                            damage (m,) = dissipated energy / (G_f A);
+                            attrs step (int), u_control (mm), P (N)
 
-:func:`read_history` checks ``schema_version`` (a file from a newer partfrac, or not a
-partfrac history, is refused with a clear message) and returns a :class:`SavedRun`, which
-reads like a :class:`~partfrac.results.result.Result`: ``history`` (columns,
-``states_at``, ``snapshots``), ``u``, ``P``, ``peak_load``, ``summary()``.
+Every object also carries ``sha256``, the digest of its content
+(:mod:`partfrac.io.history_checks`).
+
+:func:`read_history` reads only a regular file, refuses links and storage leading outside it,
+checks every digest, then every name, dtype, shape, range and length against this layout,
+and returns a :class:`SavedRun`, which reads like a :class:`~partfrac.results.result.Result`:
+``history`` (columns, ``states_at``, ``snapshots``), ``u``, ``P``, ``peak_load``,
+``summary()``, ``network``, ``law``. Every failure is a :class:`HistoryFileError` naming the
+file and the object. Files of schema version 1 (without digests and truss coordinates) are
+refused with a message saying so.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,25 +67,57 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from partfrac.errors import PartfracError
-from partfrac.geometry.particles import Box, Particles
+from partfrac.geometry.particles import Particles
 from partfrac.io.files import atomic_path, jsonable
-from partfrac.results.history import STEP_COLUMNS, History, Snapshot
+from partfrac.io.history_checks import MAX_HISTORY_BYTES, HistoryFileError, seal
+from partfrac.material.law import StrutLaw
+from partfrac.network.struts import Network
+from partfrac.results.history import STEP_COLUMNS, History
 from partfrac.results.result import CurveView
 
 if TYPE_CHECKING:
     from partfrac.results.result import Result
 
-__all__ = ["SCHEMA_VERSION", "HistoryFileError", "SavedRun", "read_history", "write_history"]
+__all__ = [
+    "COUNT_COLUMNS",
+    "SCHEMA_VERSION",
+    "HistoryFileError",
+    "SavedRun",
+    "read_history",
+    "snapshot_name",
+    "write_history",
+]
 
-#: Version of the layout above; a reader refuses files with a larger one.
-SCHEMA_VERSION = 1
+#: Version of the layout above; a reader refuses files with another one.
+SCHEMA_VERSION = 2
+
+#: Step columns that count things (stored as int64).
+COUNT_COLUMNS: tuple[str, ...] = tuple(
+    k for k in STEP_COLUMNS if k.startswith("n_") or k == "snapping"
+)
+#: Fewest digits of a snapshot group's step number.
+SNAPSHOT_DIGITS = 6
+#: The strut law's arrays of floats, with their units.
+LAW_FLOATS: dict[str, str] = {
+    "S": "N/mm",
+    "S_a": "N/mm",
+    "L_m": "mm",
+    "A": "mm^2",
+    "P_t": "N",
+    "d_p": "mm",
+    "d_f": "mm",
+    "k_s": "N/mm",
+}
+#: The network's per-strut arrays, with their units.
+STRUT_GEOMETRY: dict[str, str] = {"L_i": "mm", "L_j": "mm", "L_m": "mm", "area": "mm^2"}
+_NODE_SET_NAME = re.compile(r"[A-Za-z0-9_.\-]+")
 
 FloatArray = NDArray[np.float64]
 
 
-class HistoryFileError(PartfracError, ValueError):
-    """A file that is not a readable partfrac history (or of a newer schema)."""
+def snapshot_name(step: int, digits: int) -> str:
+    """Name of the snapshot group of ``step``: ``step_`` and the step zero-padded."""
+    return f"step_{step:0{digits}d}"
 
 
 def _json(value: Any) -> str:
@@ -88,6 +145,17 @@ def _field(group: Any, name: str, data: np.ndarray, unit: str, compress: bool = 
     kw: dict[str, Any] = {"compression": "gzip", "shuffle": True} if compress else {}
     ds = group.create_dataset(name, data=np.asarray(data), **kw)
     ds.attrs["unit"] = unit
+
+
+def _counts(name: str, values: FloatArray) -> NDArray[np.int64]:
+    ints = values.astype(np.int64)
+    if not np.array_equal(ints, values):
+        raise ValueError(f"result: the step column {name!r} holds counts that are not integers")
+    return ints
+
+
+def _flag(values: NDArray[np.bool_]) -> NDArray[np.int8]:
+    return np.asarray(values, dtype=bool).astype(np.int8)
 
 
 def write_history(
@@ -124,16 +192,26 @@ def write_history(
     problem = result.problem
     net, law = problem.network, problem.law
     parts = net.particles if particles is None else particles
+    truss = problem.node_sets.get("truss")
+    is_truss = np.zeros(net.n_nodes, dtype=np.int8)
+    if truss is not None:
+        is_truss[np.asarray(truss, dtype=np.int64)] = 1
+    for name in problem.node_sets:
+        if not _NODE_SET_NAME.fullmatch(name) or name in (".", ".."):
+            raise ValueError(f"problem.node_sets: the name {name!r} cannot name an HDF5 dataset")
     seed = result.parameters.get("seed")
     hist = result.history
+    u_col, P_col = hist.column("u"), hist.column("P")
+    digits = max(SNAPSHOT_DIGITS, len(str(max(hist.n_steps - 1, 0))))
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(tmp, "w", libver=("v108", "v108")) as f:
             f.attrs["schema_version"] = SCHEMA_VERSION
             f.attrs["partfrac_version"] = __version__
             f.attrs["seed"] = int(seed) if isinstance(seed, int) else -1
             f.attrs["config"] = _json(dict(config) if config is not None else None)
             f.attrs["summary"] = _json(result.summary())
             f.attrs["parameters"] = _json(result.parameters)
+            f.attrs["counters"] = _json(result.counters)
             f.attrs["status"] = result.status
             f.attrs["message"] = result.message
             g = f.create_group("particles")
@@ -143,29 +221,52 @@ def write_history(
             g.create_dataset("removed_ids", data=np.asarray(problem.removed_ids, dtype=np.int64))
             g = f.create_group("network")
             g.attrs.update({"beta": net.beta, "gamma": net.gamma, "thickness": net.thickness})
-            g.create_dataset("pairs", data=net.pairs)
-            g.create_dataset("node_ids", data=net.node_ids)
-            for name, unit in (("L_i", "mm"), ("L_j", "mm"), ("L_m", "mm"), ("area", "mm^2")):
+            g.create_dataset("centres", data=net.particles.centres).attrs["unit"] = "mm"
+            g.create_dataset("radii", data=net.particles.radii).attrs["unit"] = "mm"
+            g.create_dataset("box", data=net.particles.box.lengths).attrs["unit"] = "mm"
+            g.create_dataset("truss", data=is_truss)
+            g.create_dataset("pairs", data=np.asarray(net.pairs, dtype=np.int64))
+            g.create_dataset("node_ids", data=np.asarray(net.node_ids, dtype=np.int64))
+            for name, unit in STRUT_GEOMETRY.items():
                 g.create_dataset(name, data=getattr(net, name)).attrs["unit"] = unit
             g = f.create_group("law")
             g.attrs["G_f"] = float(law.G_f)
-            for name, unit in (("S", "N/mm"), ("P_t", "N"), ("d_p", "mm"), ("d_f", "mm")):
-                g.create_dataset(name, data=getattr(law, name)).attrs["unit"] = unit
+            g.attrs["secant"] = int(bool(law.secant))
+            for name, unit in LAW_FLOATS.items():
+                data = np.asarray(getattr(law, name), dtype=np.float64)
+                g.create_dataset(name, data=data).attrs["unit"] = unit
+            g.create_dataset("snapback", data=_flag(law.snapback))
+            if law.elastic is not None:
+                g.create_dataset("elastic", data=_flag(law.elastic))
+            g = f.create_group("problem")
+            g.attrs["n_particles_total"] = int(problem.n_particles_total)
+            g.attrs["n_removed"] = int(problem.n_removed)
+            g.attrs["description"] = _json(problem.description)
+            g.create_dataset("prescribed", data=np.asarray(problem.prescribed, dtype=np.int64))
+            g.create_dataset("pattern", data=np.asarray(problem.pattern, dtype=np.float64))
+            sets = g.create_group("node_sets")
+            for name, members in problem.node_sets.items():
+                sets.create_dataset(name, data=np.asarray(members, dtype=np.int64))
             g = f.create_group("steps")
             g.attrs["gauges"] = json.dumps(list(hist.gauges))
             for col in hist.columns:
-                _resizable(g, col, hist.column(col), hist.unit(col))
+                values = hist.column(col)
+                column: np.ndarray = _counts(col, values) if col in COUNT_COLUMNS else values
+                _resizable(g, col, column, hist.unit(col))
             ch = hist.state_changes
             g = f.create_group("state_changes")
-            _resizable(g, "step", ch[:, 0])
-            _resizable(g, "strut", ch[:, 1])
+            _resizable(g, "step", ch[:, 0].astype(np.int64))
+            _resizable(g, "strut", ch[:, 1].astype(np.int64))
             _resizable(g, "state", ch[:, 2].astype(np.int8))
+            g = f.create_group("final")
+            _field(g, "u", np.asarray(result.final_u, dtype=np.float64), "mm")
+            _field(g, "kappa", np.asarray(result.final_kappa, dtype=np.float64), "mm")
             g = f.create_group("snapshots")
+            g.attrs["name_digits"] = digits
             energy = np.asarray(law.G_f * law.A, dtype=np.float64)
-            u_col, P_col = hist.column("u"), hist.column("P")
             for snap in hist.snapshots:
-                s = g.create_group(str(snap.step))
-                s.attrs["step"] = snap.step
+                s = g.create_group(snapshot_name(snap.step, digits))
+                s.attrs["step"] = int(snap.step)
                 s.attrs["u_control"] = float(u_col[snap.step])
                 s.attrs["P"] = float(P_col[snap.step])
                 _field(s, "u", snap.u, "mm")
@@ -175,6 +276,7 @@ def write_history(
                 _field(s, "state", snap.state, "StrutState", compress=True)
                 damage = law.dissipated_energy(snap.kappa) / energy
                 _field(s, "damage", damage, "1", compress=True)
+            seal(f)
     return path
 
 
@@ -188,12 +290,26 @@ class SavedRun(CurveView):
     history
         Step table (``column``, ``table``), ``state_changes``, ``states_at(step)`` and
         ``snapshots`` (with their ``damage`` in :attr:`damage`).
-    status, message, parameters, config
-        How the run ended, its parameters and its resolved configuration (None if none).
+    status, message, parameters, config, counters
+        How the run ended, its parameters, its resolved configuration (None if none) and its
+        counters (factorizations, solves, wall time s, ...).
     particles
-        The full configuration (mm); ``removed_ids`` those not in the mechanical system.
+        The full generated configuration (mm); ``removed_ids`` those not in the mechanical
+        system.
+    network
+        The strut network: every node's centre and radius (mm), truss nodes included,
+        ``pairs``, ``node_ids``.
+    is_truss
+        Per node: True for a truss node of a hybrid beam, False for a particle.
+    law
+        The struts' law (stiffnesses N/mm, strengths N, elongations mm).
+    node_sets, prescribed, pattern, n_particles_total, n_removed, description
+        Of the loaded problem (:class:`~partfrac.loading.problem.Problem`).
+    final_u, final_kappa
+        Nodal displacements (mm, ``(n_nodes, dim)``) and strut history κ (mm) at the last
+        step.
     pairs, node_ids, L_i, L_j, L_m, area
-        The strut network (node indices, particle of each node, lengths mm, areas mm²).
+        The strut network's arrays (node indices, index of each node, lengths mm, areas mm²).
     damage
         Per snapshot step: dissipated energy / (G_f A) of each strut.
     schema_version, partfrac_version, seed
@@ -205,10 +321,20 @@ class SavedRun(CurveView):
     message: str
     parameters: dict[str, Any]
     config: dict[str, Any] | None
+    counters: dict[str, float]
     particles: Particles
     removed_ids: NDArray[np.int64]
-    pairs: NDArray[np.int64]
-    node_ids: NDArray[np.int64]
+    network: Network
+    is_truss: NDArray[np.bool_]
+    law: StrutLaw
+    node_sets: dict[str, NDArray[np.int64]]
+    prescribed: NDArray[np.int64]
+    pattern: FloatArray
+    n_particles_total: int
+    n_removed: int
+    description: dict[str, Any]
+    final_u: FloatArray
+    final_kappa: FloatArray
     L_i: FloatArray
     L_j: FloatArray
     L_m: FloatArray
@@ -219,114 +345,37 @@ class SavedRun(CurveView):
     damage: dict[int, FloatArray] = field(default_factory=dict)
     _summary: dict[str, Any] = field(default_factory=dict, repr=False)
 
+    @property
+    def pairs(self) -> NDArray[np.int64]:
+        return self.network.pairs
+
+    @property
+    def node_ids(self) -> NDArray[np.int64]:
+        return self.network.node_ids
+
     def summary(self) -> dict[str, Any]:
         """The run's summary as written (the content of ``summary.json``)."""
         return dict(self._summary)
 
 
-def _attr_json(p: Path, attrs: Any, name: str) -> Any:
-    try:
-        return json.loads(attrs[name])
-    except KeyError:
-        raise HistoryFileError(f"{p}: the attribute {name!r} is missing") from None
-    except (TypeError, ValueError) as exc:
-        raise HistoryFileError(f"{p}: the attribute {name!r} is not JSON ({exc})") from None
+def read_history(path: str | os.PathLike[str], *, max_bytes: int = MAX_HISTORY_BYTES) -> SavedRun:
+    """Read a ``history.h5`` written by :func:`write_history`, checking all of it.
 
-
-def read_history(path: str | os.PathLike[str]) -> SavedRun:
-    """Read a ``history.h5`` written by :func:`write_history`.
+    Parameters
+    ----------
+    path
+        The file; it must be a regular file (a FIFO or a device is refused unopened).
+    max_bytes
+        Largest file accepted, bytes (default 64 GiB).
 
     Raises
     ------
     HistoryFileError
-        (a ``ValueError``) if the file is missing, not HDF5, not a partfrac history, of a
-        newer or unknown schema version, or incomplete.
+        (a ``ValueError``), one line naming the file and the object, if the file is missing,
+        not a regular file, too large, not HDF5, not a partfrac history, of another schema
+        version, holds a link or storage leading outside it, was altered (a digest differs),
+        or anything is missing, of the wrong type or shape, or inconsistent.
     """
-    import h5py
+    from partfrac.io.history_reader import read_file
 
-    p = Path(path)
-    if not p.is_file():
-        raise HistoryFileError(f"{p}: no such history file")
-    try:
-        f = h5py.File(p, "r")
-    except OSError as exc:
-        raise HistoryFileError(f"{p}: not an HDF5 file ({exc})") from None
-    with f:
-        if "schema_version" not in f.attrs:
-            raise HistoryFileError(f"{p}: not a partfrac history file (no schema_version)")
-        version = f.attrs["schema_version"]
-        if not isinstance(version, int | np.integer) or isinstance(version, bool | np.bool_):
-            raise HistoryFileError(f"{p}: unknown schema_version {version!r}")
-        version = int(version)
-        if version > SCHEMA_VERSION:
-            raise HistoryFileError(
-                f"{p}: written with schema version {version} (partfrac "
-                f"{f.attrs.get('partfrac_version', '?')}); this partfrac reads versions up to "
-                f"{SCHEMA_VERSION}: upgrade partfrac to read it"
-            )
-        if version < 1:
-            raise HistoryFileError(f"{p}: unknown schema_version {version}")
-        try:
-            return _read_v1(p, f, version)
-        except KeyError as exc:
-            raise HistoryFileError(f"{p}: incomplete history file ({exc})") from None
-
-
-def _read_v1(p: Path, f: Any, version: int) -> SavedRun:
-    steps = f["steps"]
-    gauges = tuple(json.loads(steps.attrs.get("gauges", "[]")))
-    columns = [*STEP_COLUMNS, *gauges]
-    rows = {col: np.asarray(steps[col][()], dtype=np.float64).tolist() for col in columns}
-    n_struts = int(f["network/pairs"].shape[0])
-    g = f["state_changes"]
-    ch = np.column_stack([np.asarray(g[k][()], dtype=np.int64) for k in ("step", "strut", "state")])
-    history = History(n_struts=n_struts, rows=rows, _changes=[ch] if ch.size else [], gauges=gauges)
-    damage: dict[int, FloatArray] = {}
-    snaps = []
-    for name in sorted(f["snapshots"], key=int):
-        s = f["snapshots"][name]
-        step = int(s.attrs["step"])
-        snaps.append(
-            Snapshot(
-                step=step,
-                u=np.asarray(s["u"][()], dtype=np.float64),
-                delta=np.asarray(s["delta"][()], dtype=np.float64),
-                kappa=np.asarray(s["kappa"][()], dtype=np.float64),
-                force=np.asarray(s["force"][()], dtype=np.float64),
-                state=np.asarray(s["state"][()], dtype=np.int8),
-            )
-        )
-        damage[step] = np.asarray(s["damage"][()], dtype=np.float64)
-    history.snapshots = snaps
-    part = f["particles"]
-    particles = Particles(
-        np.asarray(part["centres"][()], dtype=np.float64),
-        np.asarray(part["radii"][()], dtype=np.float64),
-        Box(np.asarray(part["box"][()], dtype=np.float64)),
-    )
-    net = f["network"]
-
-    def arr(name: str, dtype: type) -> Any:
-        return np.asarray(net[name][()], dtype=dtype)
-
-    config = _attr_json(p, f.attrs, "config")
-    return SavedRun(
-        history=history,
-        status=str(f.attrs["status"]),
-        message=str(f.attrs["message"]),
-        parameters=_attr_json(p, f.attrs, "parameters"),
-        config=config,
-        particles=particles,
-        removed_ids=np.asarray(part["removed_ids"][()], dtype=np.int64),
-        pairs=arr("pairs", np.int64),
-        node_ids=arr("node_ids", np.int64),
-        L_i=arr("L_i", np.float64),
-        L_j=arr("L_j", np.float64),
-        L_m=arr("L_m", np.float64),
-        area=arr("area", np.float64),
-        schema_version=version,
-        partfrac_version=str(f.attrs.get("partfrac_version", "")),
-        seed=int(f.attrs["seed"]),
-        damage=damage,
-        _summary=_attr_json(p, f.attrs, "summary"),
-    )
+    return read_file(Path(path), max_bytes)

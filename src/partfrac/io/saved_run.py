@@ -1,0 +1,128 @@
+"""A run's files made again from its ``history.h5`` alone.
+
+:func:`saved_result` turns a :class:`~partfrac.io.history_h5.SavedRun` back into a
+:class:`~partfrac.results.result.Result` (its problem without the solver's constraint
+matrices, which no figure needs), and :func:`rebuild_run` writes from it, with the same
+writers as the run itself (:func:`partfrac.io.run_files.write_run`), ``curve.csv``,
+``summary.json``, ``particles.csv``, ``curve.png``, ``cracks.png`` and the ParaView files
+``vtk/``. The arrays come back bit for bit, so the rebuilt ``curve.csv``, ``summary.json``,
+``particles.csv`` and ``vtk/`` files are byte for byte those of the run.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from partfrac.io.history_h5 import HistoryFileError, SavedRun, read_history
+from partfrac.loading.problem import Problem
+from partfrac.results.result import Result
+
+__all__ = ["SavedResult", "rebuild_run", "saved_result"]
+
+#: ParaView steps written when the stored configuration does not say (``--vtk-steps``).
+DEFAULT_VTK_STEPS = 20
+
+
+@dataclass
+class SavedResult(Result):
+    """A :class:`~partfrac.results.result.Result` read back from a history file; its
+    :meth:`summary` is the one written by the run (wall time and counters included)."""
+
+    stored_summary: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        """The run's summary as written (the content of its ``summary.json``)."""
+        return dict(self.stored_summary)
+
+
+def saved_result(saved: SavedRun) -> SavedResult:
+    """The :class:`SavedResult` of a run read back with
+    :func:`~partfrac.io.history_h5.read_history`."""
+    problem = Problem(
+        network=saved.network,
+        law=saved.law,
+        prescribed=saved.prescribed,
+        pattern=saved.pattern,
+        node_sets=dict(saved.node_sets),
+        n_removed=saved.n_removed,
+        removed_ids=saved.removed_ids,
+        n_particles_total=saved.n_particles_total,
+        description=dict(saved.description),
+    )
+    return SavedResult(
+        problem=problem,
+        history=saved.history,
+        status=saved.status,
+        message=saved.message,
+        parameters=dict(saved.parameters),
+        final_u=saved.final_u,
+        final_kappa=saved.final_kappa,
+        counters=dict(saved.counters),
+        stored_summary=saved.summary(),
+    )
+
+
+def _vtk_option(saved: SavedRun) -> tuple[bool, int]:
+    """``vtk`` and ``vtk_steps`` of the run's stored configuration (defaults: yes, 20)."""
+    output = (saved.config or {}).get("output")
+    output = output if isinstance(output, dict) else {}
+    vtk, steps = output.get("vtk"), output.get("vtk_steps")
+    return (
+        vtk if isinstance(vtk, bool) else True,
+        steps if isinstance(steps, int) and not isinstance(steps, bool) else DEFAULT_VTK_STEPS,
+    )
+
+
+def rebuild_run(
+    history: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    vtk: bool | None = None,
+    vtk_steps: int | None = None,
+) -> dict[str, Path]:
+    """Write the files of the run saved in ``history`` into ``out_dir`` (created if needed).
+
+    Parameters
+    ----------
+    history
+        A ``history.h5`` (read with :func:`~partfrac.io.history_h5.read_history`, so every
+        check of it applies).
+    out_dir
+        Directory to write into; files there with the same names are replaced (the history
+        file itself is not written, so it may lie there).
+    vtk
+        Write ``vtk/`` (default: as the run did, by its stored configuration; yes if none).
+    vtk_steps
+        ParaView steps besides the peak and the last (default: the run's, else 20).
+
+    Returns
+    -------
+    dict
+        The path of each file by role, as :func:`partfrac.io.run_files.write_run` returns.
+
+    Raises
+    ------
+    HistoryFileError
+        If the file is not a complete history, or holds only the active particles (it was
+        written without the run's full configuration, which the figures need).
+    """
+    from partfrac.io.run_files import write_run
+
+    saved = read_history(history)
+    if saved.particles.n_particles != saved.n_particles_total:
+        raise HistoryFileError(
+            f"{history}: /particles holds {saved.particles.n_particles} particles, not the "
+            f"run's full configuration of {saved.n_particles_total}; the figures cannot be drawn"
+        )
+    stored_vtk, stored_steps = _vtk_option(saved)
+    return write_run(
+        out_dir,
+        saved_result(saved),
+        saved.particles,
+        history=False,
+        vtk=stored_vtk if vtk is None else vtk,
+        vtk_steps=stored_steps if vtk_steps is None else vtk_steps,
+    )
