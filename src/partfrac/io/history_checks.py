@@ -52,6 +52,7 @@ __all__ = [
     "MAX_HISTORY_BYTES",
     "HistoryFileError",
     "object_digest",
+    "one_line",
     "open_regular",
     "seal",
     "verify",
@@ -71,6 +72,11 @@ ALLOWED_FILTERS = {1: "deflate", 2: "shuffle", 3: "fletcher32"}
 class HistoryFileError(PartfracError, ValueError):
     """A file that is not a readable partfrac history: missing, not a regular file, not HDF5,
     of a newer or unknown schema, incomplete, inconsistent or altered."""
+
+
+def one_line(exc: BaseException) -> str:
+    """``exc`` as one line: its type and message, newlines replaced."""
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
 def open_regular(path: Path, max_bytes: int) -> IO[bytes]:
@@ -128,32 +134,51 @@ def walk(path: Path, root: Any) -> dict[str, Any]:
     stack: list[tuple[str, Any, int]] = [("", root, 0)]
     while stack:
         prefix, group, depth = stack.pop()
-        for name in list(group):
+        try:
+            names = list(group)
+        except Exception as exc:  # a damaged link table
+            raise HistoryFileError(
+                f"{path}: {prefix or '/'}: unreadable ({one_line(exc)})"
+            ) from None
+        for name in names:
             where = f"{prefix}/{name}"
-            link = group.get(name, getlink=True)
-            if isinstance(link, h5py.ExternalLink):
-                raise HistoryFileError(
-                    f"{path}: {where} is an external link to {link.filename}:{link.path}; a "
-                    "history file holds its data itself and links are not followed"
-                )
-            if isinstance(link, h5py.SoftLink):
-                raise HistoryFileError(
-                    f"{path}: {where} is a soft link to {link.path}; a history file holds no "
-                    "links and links are not followed"
-                )
-            if not isinstance(link, h5py.HardLink):
-                raise HistoryFileError(f"{path}: {where} is a user-defined link; refused")
-            obj = group[name]
+            try:
+                obj = _member(path, group, name, where)
+            except HistoryFileError:
+                raise
+            except Exception as exc:  # a damaged object header
+                raise HistoryFileError(f"{path}: {where}: unreadable ({one_line(exc)})") from None
             if isinstance(obj, h5py.Group):
                 if depth + 1 >= MAX_DEPTH:
                     raise HistoryFileError(f"{path}: {where}: a group nested too deep")
                 stack.append((where, obj, depth + 1))
-            elif isinstance(obj, h5py.Dataset):
-                _check_dataset(path, where, obj)
-            else:
-                raise HistoryFileError(f"{path}: {where} is neither a group nor a dataset")
             objects[where] = obj
     return objects
+
+
+def _member(path: Path, group: Any, name: str, where: str) -> Any:
+    """The member ``name`` of ``group`` if it is a hard link to a group or a checked dataset."""
+    import h5py
+
+    link = group.get(name, getlink=True)
+    if isinstance(link, h5py.ExternalLink):
+        raise HistoryFileError(
+            f"{path}: {where} is an external link to {link.filename}:{link.path}; a "
+            "history file holds its data itself and links are not followed"
+        )
+    if isinstance(link, h5py.SoftLink):
+        raise HistoryFileError(
+            f"{path}: {where} is a soft link to {link.path}; a history file holds no "
+            "links and links are not followed"
+        )
+    if not isinstance(link, h5py.HardLink):
+        raise HistoryFileError(f"{path}: {where} is a user-defined link; refused")
+    obj = group[name]
+    if isinstance(obj, h5py.Dataset):
+        _check_dataset(path, where, obj)
+    elif not isinstance(obj, h5py.Group):
+        raise HistoryFileError(f"{path}: {where} is neither a group nor a dataset")
+    return obj
 
 
 def _check_dataset(path: Path, where: str, ds: Any) -> None:
@@ -206,24 +231,29 @@ def _canonical(value: Any) -> bytes:
     return b"a" + _frame(arr.dtype.str.encode()) + _frame(repr(arr.shape).encode()) + arr.tobytes()
 
 
-def object_digest(obj: Any) -> str:
+def object_digest(
+    obj: Any, data: np.ndarray | None = None, attrs: dict[str, Any] | None = None
+) -> str:
     """SHA-256 (hex) of an object's content: its kind, the names and values of its attributes
     other than :data:`DIGEST_ATTR`, a group's member names, a dataset's dtype, shape and
-    bytes (little-endian, C order)."""
+    bytes (little-endian, C order). ``data``, ``attrs``: the dataset's content and the
+    object's attributes if already read."""
     import h5py
 
     h = hashlib.sha256()
     is_group = isinstance(obj, h5py.Group)
     h.update(b"group" if is_group else b"dataset")
-    for name in sorted(obj.attrs):
+    if attrs is None:
+        attrs = {name: obj.attrs[name] for name in obj.attrs}
+    for name in sorted(attrs):
         if name != DIGEST_ATTR:
             h.update(_frame(name.encode("utf-8", "surrogatepass")))
-            h.update(_frame(_canonical(obj.attrs[name])))
+            h.update(_frame(_canonical(attrs[name])))
     if is_group:
         for name in sorted(obj):
             h.update(_frame(name.encode("utf-8", "surrogatepass")))
     else:
-        arr = np.asarray(obj[()])
+        arr = np.asarray(obj[()]) if data is None else data
         arr = np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("<"))
         h.update(_frame(arr.dtype.str.encode()) + _frame(repr(arr.shape).encode()))
         h.update(arr.reshape(-1).data)
@@ -248,24 +278,38 @@ def seal(root: Any) -> None:
         obj.attrs[DIGEST_ATTR] = object_digest(obj)
 
 
-def verify(path: Path, objects: dict[str, Any]) -> None:
-    """Check the digest of every object of :func:`walk`'s ``objects``.
+def verify(
+    path: Path, objects: dict[str, Any]
+) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+    """Check the digest of every object of :func:`walk`'s ``objects``; return what was read
+    for it (once): the content of each dataset and the attributes of each object, by path.
 
     Raises
     ------
     HistoryFileError
         Naming the first object whose digest is missing or differs from its content.
     """
+    import h5py
+
+    contents: dict[str, np.ndarray] = {}
+    attributes: dict[str, dict[str, Any]] = {}
     for where, obj in objects.items():
-        stored = obj.attrs.get(DIGEST_ATTR)
-        if not isinstance(stored, str):
-            raise HistoryFileError(f"{path}: {where} has no {DIGEST_ATTR} digest")
         try:
-            actual = object_digest(obj)
-        except TypeError as exc:
-            raise HistoryFileError(f"{path}: {where}: {exc}") from None
+            attrs = attributes[where] = {name: obj.attrs[name] for name in obj.attrs}
+            stored = attrs.get(DIGEST_ATTR)
+            if not isinstance(stored, str):
+                raise HistoryFileError(f"{path}: {where} has no {DIGEST_ATTR} digest")
+            data = None
+            if isinstance(obj, h5py.Dataset):
+                data = contents[where] = np.asarray(obj[()])
+            actual = object_digest(obj, data, attrs)
+        except HistoryFileError:
+            raise
+        except Exception as exc:  # an unreadable attribute or chunk
+            raise HistoryFileError(f"{path}: {where}: unreadable ({one_line(exc)})") from None
         if actual != stored:
             raise HistoryFileError(
                 f"{path}: {where} was altered: its content does not match its {DIGEST_ATTR} "
                 "digest (a corrupted or edited file)"
             )
+    return contents, attributes

@@ -17,7 +17,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from partfrac.geometry.particles import Box, Particles
-from partfrac.io.history_checks import HistoryFileError, open_regular, verify, walk
+from partfrac.io.history_checks import HistoryFileError, one_line, open_regular, verify, walk
+from partfrac.io.history_h5 import (
+    COUNT_COLUMNS,
+    LAW_FLOATS,
+    SCHEMA_VERSION,
+    STRUT_GEOMETRY,
+    SavedRun,
+    snapshot_name,
+)
 from partfrac.material.law import StrutLaw
 from partfrac.network.struts import Network
 from partfrac.results.history import STEP_COLUMNS, History, Snapshot, StrutState
@@ -30,15 +38,23 @@ _KINDS: dict[str, tuple[str, int, str]] = {
     "i1": ("i", 1, "8-bit integers"),
 }
 _N_STATES = len(StrutState)
+#: Most digits of a snapshot group's step number.
+MAX_NAME_DIGITS = 20
 
 
 class _Reader:
     """Typed access to the objects :func:`walk` found; remembers what was read, so that
     members the layout does not have are refused."""
 
-    def __init__(self, path: Path, objects: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        path: Path,
+        objects: dict[str, Any],
+        contents: tuple[dict[str, NDArray[Any]], dict[str, dict[str, Any]]],
+    ) -> None:
         self.path = path
         self.objects = objects
+        self.contents, self.attrs = contents
         self.used: set[str] = {"/"}
         self.where = "/"
 
@@ -67,7 +83,8 @@ class _Reader:
         self, where: str, kind: str, shape: tuple[int | None, ...], unit: str | None = None
     ) -> NDArray[Any]:
         """The dataset ``where`` as an array of ``kind`` (``f8``, ``i8``, ``i1``) and
-        ``shape`` (None: any length, the same for every ``None``... checked by the caller)."""
+        ``shape`` (None: any length there), in native byte order; with ``unit``, its
+        attribute ``unit`` must be that."""
         import h5py
 
         self.where = where
@@ -90,7 +107,7 @@ class _Reader:
             raise self.fail(f"expected shape {want}, got {got}")
         if unit is not None:
             self.text_attr(obj, "unit", unit)
-        data = np.asarray(obj[()])
+        data = np.asarray(self.contents[where])
         return data.astype(data.dtype.newbyteorder("="), copy=False)
 
     def floats(self, where: str, shape: tuple[int | None, ...], unit: str | None = None) -> Any:
@@ -129,9 +146,10 @@ class _Reader:
 
     def attr(self, obj: Any, name: str) -> Any:
         self.where = obj.name
-        if name not in obj.attrs:
+        attrs = self.attrs[obj.name]
+        if name not in attrs:
             raise self.fail(f"the attribute {name!r} is missing")
-        return obj.attrs[name]
+        return attrs[name]
 
     def int_attr(self, obj: Any, name: str, low: int | None = None) -> int:
         value = self.attr(obj, name)
@@ -172,7 +190,7 @@ class _Reader:
             raise self.fail("not part of a partfrac history (an unexpected member)")
 
 
-def read_file(path: Path, max_bytes: int) -> Any:
+def read_file(path: Path, max_bytes: int) -> SavedRun:
     """:func:`partfrac.io.history_h5.read_history` (see there)."""
     import h5py
 
@@ -187,8 +205,7 @@ def read_file(path: Path, max_bytes: int) -> Any:
             with f:
                 version = _version(path, f)
                 objects = walk(path, f)
-                verify(path, objects)
-                reader = _Reader(path, objects)
+                reader = _Reader(path, objects, verify(path, objects))
                 try:
                     saved = _read(reader, version)
                 finally:
@@ -198,14 +215,10 @@ def read_file(path: Path, max_bytes: int) -> Any:
     except HistoryFileError:
         raise
     except Exception as exc:  # a damaged file: whatever h5py or numpy raised on it
-        raise HistoryFileError(
-            f"{path}: {where}: unreadable ({type(exc).__name__}: {exc})"
-        ) from None
+        raise HistoryFileError(f"{path}: {where}: unreadable ({one_line(exc)})") from None
 
 
 def _version(path: Path, f: Any) -> int:
-    from partfrac.io.history_h5 import SCHEMA_VERSION
-
     if "schema_version" not in f.attrs:
         raise HistoryFileError(f"{path}: not a partfrac history file (no schema_version)")
     version = f.attrs["schema_version"]
@@ -230,15 +243,7 @@ def _version(path: Path, f: Any) -> int:
     return version
 
 
-def _read(r: _Reader, version: int) -> Any:
-    from partfrac.io.history_h5 import (
-        COUNT_COLUMNS,
-        LAW_FLOATS,
-        STRUT_GEOMETRY,
-        SavedRun,
-        snapshot_name,
-    )
-
+def _read(r: _Reader, version: int) -> SavedRun:
     root = r.group("/")
     # the particles: their dimension fixes every other shape
     r.group("/particles")
@@ -335,6 +340,10 @@ def _read(r: _Reader, version: int) -> Any:
 
     g = r.group("/snapshots")
     digits = r.int_attr(g, "name_digits", 1)
+    if digits > MAX_NAME_DIGITS:
+        raise r.fail(
+            f"the attribute 'name_digits': expected at most {MAX_NAME_DIGITS}, got {digits}"
+        )
     snaps: list[Snapshot] = []
     damage: dict[int, NDArray[np.float64]] = {}
     found: list[tuple[int, str]] = []
