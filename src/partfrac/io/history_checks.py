@@ -71,7 +71,11 @@ ALLOWED_FILTERS = {1: "deflate", 2: "shuffle", 3: "fletcher32"}
 
 class HistoryFileError(PartfracError, ValueError):
     """A file that is not a readable partfrac history: missing, not a regular file, not HDF5,
-    of a newer or unknown schema, incomplete, inconsistent or altered."""
+    of a newer or unknown schema, incomplete, inconsistent or altered. The message is one
+    line (line breaks in what it quotes are replaced by spaces)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).splitlines()))
 
 
 def one_line(exc: BaseException) -> str:

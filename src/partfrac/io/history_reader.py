@@ -201,7 +201,7 @@ def read_file(path: Path, max_bytes: int) -> SavedRun:
             try:
                 f = h5py.File(stream, "r")
             except Exception as exc:  # h5py raises OSError; anything else is as bad
-                raise HistoryFileError(f"{path}: not an HDF5 file ({exc})") from None
+                raise HistoryFileError(f"{path}: not an HDF5 file ({one_line(exc)})") from None
             with f:
                 version = _version(path, f)
                 objects = walk(path, f)
