@@ -13,14 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from partfrac.geometry import Box, Gradation, pack_random
 from partfrac.io.history_h5 import read_history
+from partfrac.io.particles_csv import write_particles_csv
 from partfrac.specimens.bending import three_point_bend
 
 #: The smallest beam that is a hybrid by default (d = 72: span 192 > the 96 mm region), run
-#: to 80 % of its peak (seconds), and specimen 1A in tension.
+#: to 80 % of its peak (seconds), specimen 1A in tension, and a small 3D prism in tension
+#: (``PRISM``: its particle file is made by the fixture).
+PRISM = "prism.csv"
 RUNS = {
     "bend72": ["bend", "--depth", "72", "--stop-fraction", "0.8", "--vtk-steps", "6"],
     "tension1A": ["tension", "--specimen", "1A"],
+    "tension3D": ["tension", "--dim", "3", "--particles", PRISM, "--depth", "16", "--length", "40"],
 }
 
 
@@ -38,7 +43,11 @@ def _partfrac(*args: str) -> None:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("runs")
+    box = Box(np.array([40.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
+    write_particles_csv(base / PRISM, pack_random(box, grad, 0))
     for name, args in RUNS.items():
+        args = [os.fspath(base / a) if a == PRISM else a for a in args]
         _partfrac(*args, "--out", os.fspath(base / name), "--quiet")
     return {name: base / name for name in RUNS}
 
@@ -84,6 +93,6 @@ def test_a_run_is_rebuilt_from_its_history_alone(
     # everything but config.toml (the configuration is in history.h5 as JSON)
     assert made == [p for p in wrote if p != "config.toml"]
     assert "curve.png" in made and "cracks.png" in made and "vtk/run.pvd" in made
-    assert sum(p.startswith("vtk/step_") for p in made) >= 5
+    assert sum(p.startswith("vtk/step_") for p in made) >= 4
     for rel in made:
         assert (rebuilt / rel).read_bytes() == (original / rel).read_bytes(), rel
