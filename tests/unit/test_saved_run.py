@@ -16,6 +16,7 @@ import pytest
 from partfrac.geometry import Box, Gradation, pack_random
 from partfrac.io.history_h5 import read_history
 from partfrac.io.particles_csv import write_particles_csv
+from partfrac.run_directory import LOCK_FILE, MANIFEST_FILE
 from partfrac.specimens.bending import three_point_bend
 
 #: The smallest beam that is a hybrid by default (d = 72: span 192 > the 96 mm region), run
@@ -90,8 +91,10 @@ def test_a_run_is_rebuilt_from_its_history_alone(
     assert proc.returncode == 0, proc.stderr
     made = sorted(p.relative_to(rebuilt).as_posix() for p in rebuilt.rglob("*") if p.is_file())
     wrote = sorted(p.relative_to(original).as_posix() for p in original.rglob("*") if p.is_file())
-    # everything but config.toml (the configuration is in history.h5 as JSON)
-    assert made == [p for p in wrote if p != "config.toml"]
+    # everything but config.toml (the configuration is in history.h5 as JSON) and the run
+    # directory's own records (its lock and its manifest of files)
+    own = {"config.toml", LOCK_FILE, MANIFEST_FILE}
+    assert made == [p for p in wrote if p not in own]
     assert "curve.png" in made and "cracks.png" in made and "vtk/run.pvd" in made
     assert sum(p.startswith("vtk/step_") for p in made) >= 4
     for rel in made:
