@@ -1609,6 +1609,7 @@ class EventDriver:
                 resume.face_n_ahead,
                 resume.face_n_ahead_used,
             )
+            self.face.restore_drive(resume.face_drive_f, resume.face_drive_bc, resume.face_drive_y)
             self.n_face, self.n_face_missed = resume.n_face, resume.n_face_missed
             self.n_face_active = resume.n_face_active
             self.n_face_unstable = resume.n_face_unstable
@@ -1618,22 +1619,14 @@ class EventDriver:
             and resume.s_ref is not None
             and isinstance(self.tangent, LowRankTangent)
         ):
-            self.tangent.restore(
-                resume.s_ref,
-                resume.tangent_members,
-                resume.tangent_batches.tolist(),
-                resume.n_factorizations,
-                resume.n_solves,
-                H=resume.tangent_H if resume.tangent_H.size else None,
-                ref_digest=resume.tangent_digest.tobytes(),
-                G=resume.tangent_G if resume.tangent_G.size else None,
-                G_key=resume.tangent_G_key.tobytes(),
-                G_base=(resume.tangent_G_O, resume.tangent_G_d),
-            )
+            _restore_lowrank(self.tangent, resume)
         if resume is not None:  # the LCP face factors of the saved run
             self.faces.load(
                 resume.face_key.tobytes(), resume.face_ids, resume.face_marks, resume.face_ap
             )
+            # the counts as saved, whatever the tangent (its rebuild above is not counted)
+            self.tangent.counters.n_factorizations = resume.n_factorizations
+            self.tangent.counters.n_solves = resume.n_solves
         try:
             self._loop(st, on_step, checkpoint, checkpoint_every)
         finally:
@@ -1706,6 +1699,7 @@ class EventDriver:
             st.tangent_members = self.tangent.members.copy()
             st.tangent_batches = np.asarray(self.tangent.batches, dtype=np.int64)
             st.tangent_digest = np.frombuffer(self.tangent.ref_digest, dtype=np.uint8).copy()
+            st.tangent_drive_rhs, st.tangent_drive_y = self.tangent.dump_drive()
             if not self.tangent.dense:  # H carried over refactors (see LowRankTangent._rebase)
                 st.tangent_H = self.tangent.H.copy()
                 st.tangent_G = self.tangent.G.copy()  # and the member-space G (member_G)
@@ -1728,6 +1722,7 @@ class EventDriver:
                 st.face_n_ahead,
                 st.face_n_ahead_used,
             ) = self.face.dump_ahead()
+            st.face_drive_f, st.face_drive_bc, st.face_drive_y = self.face.dump_drive()
         st.n_face, st.n_face_missed = self.n_face, self.n_face_missed
         st.n_face_active = self.n_face_active
         st.n_face_unstable = self.n_face_unstable
@@ -1945,6 +1940,24 @@ class EventDriver:
                 checkpoint(st)
 
 
+def _restore_lowrank(tangent: LowRankTangent, resume: DriverState) -> None:
+    """Rebuild the low-rank tangent a checkpoint saved (``DriverState.s_ref`` and after)."""
+    assert resume.s_ref is not None
+    tangent.restore(
+        resume.s_ref,
+        resume.tangent_members,
+        resume.tangent_batches.tolist(),
+        resume.n_factorizations,
+        resume.n_solves,
+        H=resume.tangent_H if resume.tangent_H.size else None,
+        ref_digest=resume.tangent_digest.tobytes(),
+        G=resume.tangent_G if resume.tangent_G.size else None,
+        G_key=resume.tangent_G_key.tobytes(),
+        G_base=(resume.tangent_G_O, resume.tangent_G_d),
+    )
+    tangent.restore_drive(resume.tangent_drive_rhs, resume.tangent_drive_y)
+
+
 @dataclass
 class DriverState:
     """Everything the driver needs to go on from a step: fields, history and counters.
@@ -2001,6 +2014,13 @@ class DriverState:
     face_ahead: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     face_ahead_Y: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     face_score: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: the drive's solves held at the references (``FaceTangent.dump_drive``,
+    #: ``LowRankTangent.dump_drive``; empty: none)
+    face_drive_f: FloatArray = field(default_factory=lambda: np.zeros(0))
+    face_drive_bc: FloatArray = field(default_factory=lambda: np.zeros(0))
+    face_drive_y: FloatArray = field(default_factory=lambda: np.zeros(0))
+    tangent_drive_rhs: FloatArray = field(default_factory=lambda: np.zeros(0))
+    tangent_drive_y: FloatArray = field(default_factory=lambda: np.zeros(0))
     face_n_ahead: int = 0  # columns the face tangent solved ahead (FaceTangent.expect)
     face_n_ahead_used: int = 0  # of those, taken by a strut joining W
     n_face: int = 0
@@ -2018,6 +2038,8 @@ class DriverState:
     last_dq: FloatArray = field(default_factory=lambda: np.zeros(0))  # its last increment
     last_dlam: float = 0.0
     last_dD: float = 0.0
+    #: its factored strut stiffnesses, N/mm (empty: none); its bursts' tangent in ``s_ref``...
+    step_k: FloatArray = field(default_factory=lambda: np.zeros(0))
     #: The LCP face factor kept across increments (``complementarity.FaceFactors.dump``)
     face_key: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     face_ids: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))

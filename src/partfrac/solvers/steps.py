@@ -62,7 +62,13 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
 from partfrac.solvers.assembly import Assembler
-from partfrac.solvers.events import DriverState, EventDriver, SolverOptions
+from partfrac.solvers.events import (
+    DriverState,
+    EventDriver,
+    RunOutcome,
+    SolverOptions,
+    _restore_lowrank,
+)
 from partfrac.solvers.linear import (
     Factor,
     Factorizer,
@@ -180,6 +186,10 @@ class _TangentSolver:
             x = self._refine(k, rhs, x)
         return _Solved(x, self.fac_positive)
 
+    def restore(self, k: FloatArray) -> None:
+        """Factor ``K(k)`` again, as a saved run held it (resume)."""
+        self._factor(np.asarray(k, dtype=np.float64))
+
     def positive(self, k: FloatArray) -> bool:
         """Whether ``K(k)`` is positive definite (refactors unless ``k`` is the factored one)."""
         if self.k_fac is None or not np.array_equal(k, self.k_fac):
@@ -213,6 +223,35 @@ class StepDriver(EventDriver):
                 "snaps back (ε_f ≤ ε_p); use driver='events'"
             )
         super().__init__(problem, options)
+
+    def run(
+        self,
+        *,
+        resume: DriverState | None = None,
+        on_step: Callable[[DriverState], None] | None = None,
+        checkpoint: Callable[[DriverState], None] | None = None,
+        checkpoint_every: int = 50,
+    ) -> RunOutcome:
+        """Run to the stop rule (see :meth:`EventDriver.run`). A resumed run holds the factor
+        and the bursts' tangent the saved one held, so it takes the same solves."""
+        if resume is not None:
+            if resume.step_k.size:
+                self.solver.restore(resume.step_k)
+            if resume.s_ref is not None:
+                _restore_lowrank(self._burst_tangent(), resume)
+        return super().run(
+            resume=resume, on_step=on_step, checkpoint=checkpoint, checkpoint_every=checkpoint_every
+        )
+
+    def _sync_counters(self, st: DriverState) -> None:
+        # the bursts' tangent is saved in the fields of the event driver's tangent
+        self.tangent = self._events_tangent or self.solver  # type: ignore[assignment]
+        try:
+            super()._sync_counters(st)
+        finally:
+            self.tangent = self.solver  # type: ignore[assignment]
+        k = self.solver.k_fac
+        st.step_k = np.zeros(0) if k is None else k.copy()
 
     def _make_tangent(self) -> None:
         opt = self.options
@@ -502,6 +541,14 @@ class StepDriver(EventDriver):
         self, st: DriverState, on_step: Callable[[DriverState], None] | None, every: int
     ) -> None:
         """:data:`BURST_EVENTS` steps of the exact event driver from the current state."""
+        self.tangent = self._burst_tangent()
+        try:
+            EventDriver._loop(self, st, on_step, None, every, max_new_steps=BURST_EVENTS)
+        finally:
+            self.tangent = self.solver  # type: ignore[assignment]
+
+    def _burst_tangent(self) -> LowRankTangent:
+        """The event driver's tangent of the bursts (made at the first one)."""
         if self._events_tangent is None:
             lr = LowRankTangent(
                 self.Bf,
@@ -512,11 +559,7 @@ class StepDriver(EventDriver):
             self.solver.counters.n_factorizations += lr.counters.n_factorizations
             lr.counters = self.solver.counters  # one count for the whole run
             self._events_tangent = lr
-        self.tangent = self._events_tangent
-        try:
-            EventDriver._loop(self, st, on_step, None, every, max_new_steps=BURST_EVENTS)
-        finally:
-            self.tangent = self.solver  # type: ignore[assignment]
+        return self._events_tangent
 
     def _q_of(self, u: FloatArray, lam: float) -> FloatArray:
         """The unknowns ``q`` of a full displacement ``u = T q + λ g``."""

@@ -537,6 +537,20 @@ class LowRankTangent:
         self.counters.n_factorizations = n_factorizations
         self.counters.n_solves = n_solves
 
+    def dump_drive(self) -> tuple[FloatArray, FloatArray]:
+        """What a checkpoint keeps of the drive's solve at the reference (``drive_parts``):
+        its right-hand side and ``K_ref⁻¹ rhs`` (both empty where none is held for the
+        current factor). With them a resumed run solves when the uninterrupted one does."""
+        memo = self.drive_memo
+        if memo is None or memo[0] is not self.F:
+            return np.zeros(0), np.zeros(0)
+        return memo[1].copy(), memo[2].copy()
+
+    def restore_drive(self, rhs: FloatArray, y: FloatArray) -> None:
+        """Hold the drive's solve :meth:`dump_drive` saved, after :meth:`restore`."""
+        if rhs.size:
+            self.drive_memo = (self.F, np.array(rhs, dtype=np.float64), np.array(y))
+
     def apply_ref(self, rhs: FloatArray) -> FloatArray:
         """``K_ref⁻¹ rhs`` with the factor (counted as one solve per column)."""
         self.counters.n_solves += rhs.shape[1] if rhs.ndim == 2 else 1
@@ -1169,6 +1183,24 @@ class FaceTangent:
             self._GW[:n, :n] = GW
         self.cooldown = int(cooldown)
         self.k_good = np.asarray(k_good, dtype=np.float64).copy() if k_good.size else None
+
+    def dump_drive(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """What a checkpoint keeps of the drive's solve at the reference (:meth:`solve_drive`):
+        ``f_drive``, ``bc`` on the drive struts and ``y₀`` (all empty where none is held).
+        With them a resumed run solves when the uninterrupted one does."""
+        if self._memo is None or self.F is None:
+            return np.zeros(0), np.zeros(0), np.zeros(0)
+        f, bc_g, y = self._memo
+        return f.copy(), bc_g.copy(), np.array(y)
+
+    def restore_drive(self, f_drive: FloatArray, bc_g: FloatArray, y: FloatArray) -> None:
+        """Hold the drive's solve :meth:`dump_drive` saved, after :meth:`restore`."""
+        if self.F is not None and y.size:
+            self._memo = (
+                np.array(f_drive, dtype=np.float64),
+                np.array(bc_g, dtype=np.float64),
+                np.array(y, dtype=np.float64),
+            )
 
     def dump_ahead(self) -> tuple[IntArray, FloatArray, FloatArray, int, int]:
         """What a checkpoint keeps of the columns solved ahead: the struts held, their
