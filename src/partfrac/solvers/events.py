@@ -1683,7 +1683,14 @@ class EventDriver:
         ):
             st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
             return True
-        if law.n_struts and drive_control and np.all(kappa >= law.d_f):
+        # a brittle strut's Δ_f is its Δ_p, its κ while virgin: it is broken once released
+        # (κ = ∞), so every strut brittle is no crack
+        if (
+            law.n_struts
+            and drive_control
+            and np.all(kappa >= law.d_f)
+            and not np.any(law.snapback & np.isfinite(kappa))
+        ):
             st.status, st.message = "completed", "every strut is broken"
             return True
         return False
@@ -1933,7 +1940,8 @@ class EventDriver:
             st.snapshots.offer(step, lambda s=step, d=delta, f=P_strut: self._snapshot(st, s, d, f))
             if on_step is not None:
                 on_step(st)
-            if self._stopped(st, step, load, kappa, drive_control):
+            # a release ended (no force left to release) leaves the drive at rest: stop rules
+            if self._stopped(st, step, load, kappa, drive_control or not st.F_ext.any()):
                 break
             if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
                 self._sync_counters(st)
