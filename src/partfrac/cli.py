@@ -1024,12 +1024,14 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     )
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import inside, write_run
+    from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
-    SolverOptions(**control)  # validate before the (possibly long) packing
+    options = SolverOptions(**control)  # validate before the (possibly long) packing
     specimen = _specimen(cfg)
+    check_law(options.driver, specimen.problem.law)  # and the struts' laws before the run
     fingerprint = problem_fingerprint(specimen.problem)
     config = cfg.to_dict()
     state = None
@@ -1400,12 +1402,14 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
     import partfrac
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import write_run
+    from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
-    SolverOptions(**control)  # validate before the packing
+    options = SolverOptions(**control)  # validate before the packing
     specimen = _beam_specimen(cfg)
+    check_law(options.driver, specimen.problem.law)  # and the struts' laws before the run
     config = cfg.to_dict()
     output = cfg["output"]
 

@@ -97,7 +97,7 @@ def test_displacement_control_stops_at_a_snapback_or_completes() -> None:
 
 def test_step_driver_refuses_what_it_cannot_do() -> None:
     problem = direct_tension("1A", seed=0, gauge="middle").problem
-    with pytest.raises(ValueError, match="control: the 'steps' driver"):
+    with pytest.raises(ValueError, match="driver: 'steps' controls"):
         StepDriver(problem, SolverOptions(driver="steps", control="opening"))
     brittle = direct_tension("1A", seed=0, G_f=1e-6).problem
     assert brittle.law.n_snapback > 0

@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
+from partfrac.solvers.driver_check import check_control
 from partfrac.solvers.fused import COMPILED_MODES, FusedPasses, StrutProducts
 from partfrac.solvers.fused import available as fused_available
 from partfrac.solvers.fused import packed_drop as fused_packed_drop
@@ -222,6 +223,7 @@ class SolverOptions:
                 "control: expected 'path', 'displacement' or a gauge name such as 'cmod', "
                 f"got {self.control!r}"
             )
+        check_control(self.driver, self.control)
         if not (0.0 < self.stop_fraction < 1.0):
             raise ValueError(
                 f"stop_fraction: expected a fraction in (0, 1), got {self.stop_fraction!r}"

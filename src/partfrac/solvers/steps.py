@@ -62,6 +62,7 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
 from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.driver_check import check_control, check_law
 from partfrac.solvers.events import (
     DriverState,
     EventDriver,
@@ -211,17 +212,8 @@ class StepDriver(EventDriver):
 
     def __init__(self, problem: Problem, options: SolverOptions | None = None) -> None:
         options = SolverOptions(driver="steps") if options is None else options
-        if options.control not in ("path", "displacement"):
-            raise ValueError(
-                "control: the 'steps' driver supports 'path' (dissipation control) and "
-                f"'displacement', got {options.control!r} (use driver='events' for gauges)"
-            )
-        law = problem.law
-        if law.n_snapback:
-            raise ValueError(
-                f"driver: 'steps' cannot release the {law.n_snapback} struts whose own law "
-                "snaps back (ε_f ≤ ε_p); use driver='events'"
-            )
+        check_control("steps", options.control)
+        check_law("steps", problem.law)
         super().__init__(problem, options)
 
     def run(
