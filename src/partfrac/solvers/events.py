@@ -158,7 +158,8 @@ class SolverOptions:
     driver
         ``events`` (the default: exact, one step per strut event, this module) or ``steps``
         (finite steps of prescribed dissipation with Newton's method at each, many strut
-        changes per step: for large 3D networks, see :mod:`partfrac.solvers.steps`).
+        changes per step: for large 3D networks, see :mod:`partfrac.solvers.steps`; control
+        ``path`` or ``displacement`` only, see :mod:`partfrac.solvers.driver_check`).
     step_energy
         ``steps`` driver: energy dissipated per step, N·mm (None: the fracture energy of the
         struts crossing the middle cross-section over ``steps_per_crack``).
@@ -1875,6 +1876,9 @@ class EventDriver:
             else:
                 tau = min(tau, 1.0)  # the release parameter runs from 0 to 1 per phase
             if not np.isfinite(tau):
+                # nothing moves any more; the load may have fallen already, in a release
+                if drive_control and self._stopped(st, hist.n_steps - 1, st.load, kappa, True):
+                    break
                 st.status = "linear"
                 st.message = "no further event: the response is linear from here on"
                 break
@@ -1942,8 +1946,7 @@ class EventDriver:
             st.snapshots.offer(step, lambda s=step, d=delta, f=P_strut: self._snapshot(st, s, d, f))
             if on_step is not None:
                 on_step(st)
-            # a release ended (no force left to release) leaves the drive at rest: stop rules
-            if self._stopped(st, step, load, kappa, drive_control or not st.F_ext.any()):
+            if self._stopped(st, step, load, kappa, drive_control):
                 break
             if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
                 self._sync_counters(st)
