@@ -1686,8 +1686,8 @@ class EventDriver:
         ):
             st.status, st.message = "completed", f"reached u = {opt.max_displacement:g} mm"
             return True
-        # a brittle strut's Δ_f is its Δ_p, its κ while virgin: it is broken once released
-        # (κ = ∞), so every strut brittle is no crack
+        # a brittle strut's Δ_f is its Δ_p, which is its κ while virgin: it is broken only
+        # once released (κ = ∞)
         if (
             law.n_struts
             and drive_control
@@ -2051,7 +2051,8 @@ class DriverState:
     last_dq: FloatArray = field(default_factory=lambda: np.zeros(0))  # its last increment
     last_dlam: float = 0.0
     last_dD: float = 0.0
-    #: its factored strut stiffnesses, N/mm (empty: none); its bursts' tangent in ``s_ref``...
+    #: the strut stiffnesses of its factor, N/mm (empty: none); the tangent of its bursts
+    #: of events is saved in ``s_ref`` and the other fields of the low-rank tangent
     step_k: FloatArray = field(default_factory=lambda: np.zeros(0))
     #: The LCP face factor kept across increments (``complementarity.FaceFactors.dump``)
     face_key: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
