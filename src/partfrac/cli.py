@@ -1045,14 +1045,16 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     from partfrac.io.run_files import inside, write_run
     from partfrac.run_directory import checkpoint_guard, for_config, run_outputs
     from partfrac.run_directory import fingerprint as config_fingerprint
+    from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
-    SolverOptions(**control)  # validate before the (possibly long) packing
+    options = SolverOptions(**control)  # validate before the (possibly long) packing
     outputs = [CONFIG_FILE, CHECKPOINT_FILE, "checkpoint.snapshots/", *run_outputs(cfg)]
     run_dir = for_config(cfg, outputs, resume=resume_dir is not None)
     specimen = _specimen(cfg)
+    check_law(options.driver, specimen.problem.law)  # and the struts' laws before the run
     run_dir.fingerprint = config_fingerprint(cfg.to_dict(), specimen.particles)
     fingerprint = problem_fingerprint(specimen.problem)
     config = cfg.to_dict()
@@ -1433,13 +1435,15 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
     from partfrac.io.progress import Progress
     from partfrac.io.run_files import write_run
     from partfrac.run_directory import fingerprint, for_config, run_outputs
+    from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
-    SolverOptions(**control)  # validate before the packing
+    options = SolverOptions(**control)  # validate before the packing
     run_dir = for_config(cfg, [CONFIG_FILE, *run_outputs(cfg)])
     specimen = _beam_specimen(cfg)
+    check_law(options.driver, specimen.problem.law)  # and the struts' laws before the run
     run_dir.fingerprint = fingerprint(cfg.to_dict(), specimen.particles)
     config = cfg.to_dict()
     output = cfg["output"]
