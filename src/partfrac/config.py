@@ -258,6 +258,13 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
     {
         "run": {
             "command": _key(_choice(COMMAND_NAMES), "tension", "what to run"),
+            "max_memory": _key(
+                _number("a positive finite number of GB", lambda x: x > 0),
+                None,
+                "memory the run may take, GB: a run estimated to need more is refused before "
+                "packing (partfrac.geometry.work_estimate)",
+                unset="the memory available when the run starts (MemAvailable)",
+            ),
         },
         "beam": {
             "depth": _key(_positive_mm, 36.0, "beam depth d, mm (the paper: 36, 72, 144)"),

@@ -51,3 +51,16 @@ def triangular_points(x_start: float, x_stop: float, depth: float, spacing: floa
     y = np.broadcast_to(((rows + 0.5) * s)[:, None], x.shape)
     keep = x <= x_stop + 1e-9 * h
     return np.column_stack([x[keep], y[keep]]).astype(np.float64)
+
+
+def triangular_count(x_start: float, x_stop: float, depth: float, spacing: float) -> int:
+    """The number of nodes :func:`triangular_points` places, counted without placing them
+    (an upper bound when the odd rows are one column short); 0 for a region narrower than
+    one spacing or a spacing outside ``(0, depth]`` (mm)."""
+    if not (np.isfinite(depth) and depth > 0 and np.isfinite(spacing) and 0 < spacing <= depth):
+        return 0
+    h, n_rows = row_spacing_for(depth, spacing)
+    width = x_stop - x_start
+    if not np.isfinite(width) or width < h:
+        return 0
+    return int(n_rows) * int(np.floor(width / h + 1e-9))

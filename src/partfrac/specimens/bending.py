@@ -39,6 +39,59 @@ def beam_gradation(box: Box) -> Gradation:
     return Gradation.from_fractions(ref.diameters, ref.fractions(paper_box("3A")), box)
 
 
+def beam_counts(
+    depth: float = 36.0,
+    *,
+    span: float | None = None,
+    overhang: float | None = None,
+    hybrid: bool | None = None,
+    region_width: float = REGION_WIDTH,
+    truss_spacing: float | None = None,
+    n_particles: int | None = None,
+) -> tuple[float, float, float]:
+    """How large the beam of :func:`three_point_bend` with these arguments is, counted
+    without packing anything (for :func:`partfrac.geometry.work_estimate.estimate_work`).
+
+    Parameters
+    ----------
+    depth, span, overhang, hybrid, region_width, truss_spacing
+        As for :func:`three_point_bend` (mm); invalid values give rough counts (the builder
+        reports them).
+    n_particles
+        Particles of a particle file instead of the packing of the whole beam.
+
+    Returns
+    -------
+    tuple
+        ``(packed, kept, truss)``: particles packed (the whole beam), particles kept (those
+        of the random region, in proportion to its width) and truss nodes.
+    """
+    from partfrac.geometry.lattice import triangular_count
+    from partfrac.loading.bending import TRUSS_SPACING
+
+    d = float(depth)
+    S = 8.0 * d / 3.0 if span is None else float(span)
+    o = d / 12.0 if overhang is None else float(overhang)
+    L = S + 2.0 * o
+    if not all(np.isfinite(v) and v > 0 for v in (d, L)):
+        return 0.0, 0.0, 0.0
+    if n_particles is None:
+        packed = float(beam_gradation(Box(np.array([L, d]))).n_particles)
+    else:
+        packed = float(n_particles)
+    use_hybrid = (S > region_width) if hybrid is None else bool(hybrid)
+    if not use_hybrid:
+        return packed, packed, 0.0
+    width = min(float(region_width), L)
+    x2 = 0.5 * (L + width)
+    spacing = TRUSS_SPACING if truss_spacing is None else float(truss_spacing)
+    truss = 0.0
+    if L - x2 > 0.5 * spacing:
+        truss = 2.0 * triangular_count(x2, L, d, spacing)
+    kept = packed if n_particles is not None else packed * width / L
+    return packed, kept, truss
+
+
 def three_point_bend(
     depth: float = 36.0,
     *,

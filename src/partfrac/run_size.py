@@ -1,0 +1,169 @@
+"""The size check of a run configuration: refuse, before packing, what cannot fit in memory.
+
+:func:`check_config` counts the particles (and truss nodes) a :class:`~partfrac.config.
+RunConfig` asks for without packing any: the gradation's counts (a paper specimen's, or
+``specimen.diameters`` with ``fractions`` or ``counts``), the lines of a particle file, a
+beam's packing and truss (:func:`partfrac.specimens.bending.beam_counts`), each size of a
+size-effect study; estimates the run's memory
+(:func:`partfrac.geometry.work_estimate.estimate_work`) and compares it with
+``run.max_memory`` (``--max-memory GB``), by default the memory available. The counting
+takes microseconds whatever the size asked for.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from partfrac.geometry.work_estimate import SizeError, WorkEstimate, check_work, estimate_work
+
+if TYPE_CHECKING:
+    from partfrac.config import RunConfig
+
+__all__ = ["RunSizeError", "check_config", "estimates"]
+
+
+class RunSizeError(SizeError):
+    """A run configuration refused by its size; ``key`` is the setting that sizes it."""
+
+    def __init__(self, key: str, error: SizeError) -> None:
+        super().__init__(str(error), error.estimate, error.limit)
+        self.key = key
+        self.detail = str(error)
+
+
+def _file_lines(path: Any) -> int:
+    """Particles of a CSV file: its lines after the header, counted in blocks; 0 for what
+    is not a readable regular file (the reader reports it)."""
+    try:
+        fd = os.open(Path(path), os.O_RDONLY | os.O_NONBLOCK)
+    except OSError:
+        return 0
+    n, last = 0, b"\n"
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return 0
+        while block := fh.read(1 << 20):
+            n += block.count(b"\n")
+            last = block[-1:]
+    if last != b"\n":
+        n += 1
+    return max(n - 1, 0)
+
+
+def _gradation_count(s: Any) -> tuple[int, float]:
+    """(dim, particles) of ``[specimen]``."""
+    import numpy as np
+
+    from partfrac.geometry import Box, Gradation, paper_gradation
+
+    dim = 2 if s.get("dim") is None else int(s["dim"])
+    if s.get("particles") is not None:
+        return dim, float(_file_lines(s["particles"]))
+    if s.get("diameters") is not None:
+        if s.get("counts") is not None:
+            return dim, float(sum(s["counts"]))
+        if s.get("fractions") is not None and s.get("depth") and s.get("length"):
+            box = Box(np.array([s["length"]] + [s["depth"]] * (dim - 1), dtype=np.float64))
+            gradation = Gradation.from_fractions(s["diameters"], s["fractions"], box)
+            return dim, float(gradation.n_particles)
+        return dim, 0.0
+    return dim, float(paper_gradation(s.get("name") or "1A", dim).n_particles)
+
+
+def _beam(depth: float, b: Any, n_particles: float | None = None) -> WorkEstimate:
+    from partfrac.specimens.bending import REGION_WIDTH, beam_counts
+
+    packed, kept, truss = beam_counts(
+        depth,
+        span=b.get("span"),
+        overhang=b.get("overhang"),
+        hybrid=b.get("hybrid"),
+        region_width=REGION_WIDTH if b.get("region_width") is None else b["region_width"],
+        truss_spacing=b.get("truss_spacing"),
+        n_particles=None if n_particles is None else int(n_particles),
+    )
+    return estimate_work(2, packed, kept, truss)
+
+
+def estimates(cfg: RunConfig) -> Iterator[tuple[str, WorkEstimate]]:
+    """The runs of ``cfg``: the setting that sizes each (a dotted key) and its estimate."""
+    from partfrac.config import SCHEMA
+
+    command = cfg.command
+    if command in ("tension", "elastic", "generate"):
+        s = cfg["specimen"]
+        dim, n = _gradation_count(s)
+        key = next(
+            (f"specimen.{k}" for k in ("particles", "counts", "diameters") if s.get(k)),
+            "specimen.name",
+        )
+        yield key, estimate_work(dim, n)
+    elif command == "bend":
+        b, s = cfg["beam"], cfg["specimen"]
+        n_file = None if s.get("particles") is None else float(_file_lines(s["particles"]))
+        key = next(
+            (
+                f"beam.{k}"
+                for k in ("truss_spacing", "span", "overhang", "region_width", "depth")
+                if b.get(k) is not None and b.get(k) != SCHEMA["beam"][k].default
+            ),
+            "beam.depth",
+        )
+        yield key, _beam(b["depth"], b, n_file)
+    elif command == "size-effect":
+        se = cfg["size_effect"]
+        if se.get("table") is not None:
+            return
+        if se["test"] == "bend":
+            for depth in se["sizes"] or (36.0, 72.0, 144.0):
+                d = float(depth)
+                beam = {"span": se["span_to_depth"] * d}
+                yield "size_effect.sizes", _beam(d, beam)
+        else:
+            from partfrac.geometry import paper_gradation
+
+            for name in se["sizes"] or ("1A", "2A", "3A"):
+                yield "size_effect.sizes", estimate_work(2, paper_gradation(name).n_particles)
+
+
+def check_config(
+    cfg: RunConfig, *, available: float | None = None, setting: str | None = None
+) -> list[WorkEstimate]:
+    """Refuse ``cfg`` if one of its runs would need more memory than it may take.
+
+    Parameters
+    ----------
+    cfg
+        The run configuration; ``run.max_memory`` (GB) is the limit if set.
+    available
+        The memory available, bytes (default: read now,
+        :func:`partfrac.geometry.work_estimate.memory_available`).
+    setting
+        How the limit is set, for the message (default ``--max-memory`` on the command
+        line, ``run.max_memory =`` in a run file).
+
+    Returns
+    -------
+    list of WorkEstimate
+        The estimates of the runs (each within the limit).
+
+    Raises
+    ------
+    RunSizeError
+        (a ``ValueError``) naming the setting that sizes the refused run.
+    """
+    if setting is None:
+        setting = "--max-memory" if cfg.source is None else "run.max_memory ="
+    max_memory = cfg["run"].get("max_memory")
+    out = []
+    for key, est in estimates(cfg):
+        try:
+            check_work(est, max_memory=max_memory, available=available, setting=setting)
+        except SizeError as exc:
+            raise RunSizeError(key, exc) from None
+        out.append(est)
+    return out
