@@ -95,6 +95,7 @@ FLAG_OF: dict[str, str] = {
     "g": "--g",
     "g_prime": "--g-prime",
     "E": "--E",
+    "max_memory": "--max-memory",
 }
 
 #: Files of a run's directory that are only there to resume it.
@@ -356,6 +357,7 @@ def _build_parser() -> argparse.ArgumentParser:
     ten.add_argument(
         "--quiet", action="store_true", help="no progress display and no summary after the run"
     )
+    _add_max_memory(ten)
     ten.set_defaults(prepare=_tension)
 
     bend = sub.add_parser(
@@ -386,6 +388,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bend.add_argument(
         "--quiet", action="store_true", help="no progress display and no summary after the run"
     )
+    _add_max_memory(bend)
     bend.set_defaults(prepare=_bend)
 
     ela = sub.add_parser(
@@ -403,6 +406,7 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_material(ela)
     _add_solver(ela, displacement_only=True)
     ela.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_max_memory(ela)
     ela.set_defaults(prepare=_elastic)
 
     siz = sub.add_parser(
@@ -466,6 +470,7 @@ def _build_parser() -> argparse.ArgumentParser:
     from partfrac import ensemble
 
     ensemble.add_engine_arguments(siz)
+    _add_max_memory(siz)
     siz.set_defaults(prepare=_size_effect)
 
     ens = sub.add_parser(
@@ -528,6 +533,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--quiet", action="store_true", help="no progress display and no summary after the run"
     )
+    _add_max_memory(run)
     run.set_defaults(prepare=_run)
     return parser
 
@@ -729,6 +735,17 @@ def _add_output(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_max_memory(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--max-memory",
+        type=_positive_float,
+        default=None,
+        metavar="GB",
+        help="memory the run may take, GB: a run estimated to need more is refused before "
+        "packing (default: the memory available, MemAvailable)",
+    )
+
+
 # ---------------------------------------------------------------------------- messages
 def _flag(key: str) -> str:
     """The flag of an argument or run-file key (``material.G_f`` -> ``--Gf``)."""
@@ -753,6 +770,7 @@ def _config(args: argparse.Namespace, data: dict[str, Any]) -> RunConfig:
     """A checked configuration from the flags (errors name the flags)."""
     from partfrac.config import config_from_dict
 
+    data = {**data, "run": {**data["run"], "max_memory": getattr(args, "max_memory", None)}}
     clean = {
         section: {k: v for k, v in keys.items() if v is not None} for section, keys in data.items()
     }
@@ -761,7 +779,19 @@ def _config(args: argparse.Namespace, data: dict[str, Any]) -> RunConfig:
         raise InputError(
             f"--out: expected a directory for the run files, got the existing file {out}"
         )
-    return config_from_dict(clean, out=out)
+    return _size_checked(config_from_dict(clean, out=out))
+
+
+def _size_checked(cfg: RunConfig) -> RunConfig:
+    """``cfg``, refused (bad input) if a run of it would need more memory than it may take
+    (:mod:`partfrac.run_size`); counted before anything is packed."""
+    from partfrac.run_size import RunSizeError, check_config
+
+    try:
+        check_config(cfg)
+    except RunSizeError as exc:
+        raise _input_error(cfg, exc.key, exc.detail) from None
+    return cfg
 
 
 def _specimen_flags(args: argparse.Namespace) -> dict[str, Any]:
@@ -1049,52 +1079,62 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
     output = cfg["output"]
 
     def job() -> int:
-        out.mkdir(parents=True, exist_ok=True)
-        if state is None:
-            remove_checkpoint(checkpoint_path)  # a stale one from an earlier run
-        _write_config(cfg)
+        from partfrac.run_signals import (
+            RunPhase,
+            SignalGuard,
+            StopAtStep,
+            active_guard,
+            interrupted_message,
+            signum_of,
+        )
+
+        guard = active_guard() or SignalGuard()  # (not installed: main() was not the caller)
         writer = CheckpointWriter(checkpoint_path, {"config": config, "fingerprint": fingerprint})
         start = 0 if state is None else state.history.n_steps - 1
-        progress = Progress(specimen.name, enabled=not quiet and sys.stderr.isatty(), initial=start)
+        phase = RunPhase(_shown(out), start)
         try:
-            with progress:
+            out.mkdir(parents=True, exist_ok=True)
+            if state is None:
+                remove_checkpoint(checkpoint_path)  # a stale one from an earlier run
+            _write_config(cfg)
+            progress = Progress(
+                specimen.name, enabled=not quiet and sys.stderr.isatty(), initial=start
+            )
+            with progress, guard.deferred():  # a signal stops the run at a step's end
+                phase.running = True
                 result = partfrac.run(
                     specimen,
                     **control,
                     on_step=progress,
-                    checkpoint=writer,
+                    checkpoint=StopAtStep(guard, writer),
                     checkpoint_every=output["checkpoint_every"],
                     resume=state,
                 )
-        except KeyboardInterrupt:
-            if writer.n_written:
+                phase.finished = True
+            write_run(
+                out,
+                result,
+                specimen.particles,
+                history=output["history"],
+                vtk=output["vtk"],
+                vtk_steps=output["vtk_steps"],
+                config=config,
+            )
+            phase.written = True
+            if not output["keep_checkpoint"]:
+                remove_checkpoint(checkpoint_path)
+            if not quiet:
+                print(_run_report(result, out, resumed_from=None if state is None else start))
+            if result.status != "completed":
                 print(
-                    f"partfrac: interrupted at step {start + progress.n_calls}; `partfrac run "
-                    f"--resume {_shown(out)}` goes on from step {writer.last_step}",
+                    f"partfrac: run stopped early: {result.status}: {result.message}",
                     file=sys.stderr,
                 )
-                return 130
-            raise
-        write_run(
-            out,
-            result,
-            specimen.particles,
-            history=output["history"],
-            vtk=output["vtk"],
-            vtk_steps=output["vtk_steps"],
-            config=config,
-        )
-        if not output["keep_checkpoint"]:
-            remove_checkpoint(checkpoint_path)
-        if not quiet:
-            print(_run_report(result, out, resumed_from=None if state is None else start))
-        if result.status != "completed":
-            print(
-                f"partfrac: run stopped early: {result.status}: {result.message}",
-                file=sys.stderr,
-            )
-            return 1
-        return 0
+                return 1
+            return 0
+        except KeyboardInterrupt as exc:  # SIGINT, SIGTERM (run_signals.Interrupted)
+            print(interrupted_message(exc, phase, writer), file=sys.stderr)
+            return 128 + signum_of(exc)
 
     return job
 
@@ -1650,6 +1690,8 @@ def _run(args: argparse.Namespace) -> Job:
         cfg = load_config(args.case, out=args.out)
     if args.no_vtk and "vtk" in cfg["output"]:
         cfg = cfg.updated("output", vtk=False)
+    if args.max_memory is not None:
+        cfg = cfg.updated("run", max_memory=args.max_memory)
     if args.dump_config:
         text = cfg.to_toml()
 
@@ -1658,7 +1700,7 @@ def _run(args: argparse.Namespace) -> Job:
             return 0
 
         return dump
-    return _RUNNERS[cfg.command](cfg, args.quiet)
+    return _RUNNERS[cfg.command](_size_checked(cfg), args.quiet)
 
 
 def _resume(args: argparse.Namespace) -> Job:
@@ -1678,7 +1720,9 @@ def _resume(args: argparse.Namespace) -> Job:
         raise InputError(f"--resume: only tension runs can be resumed, {run_dir} is {cfg.command}")
     if args.no_vtk:
         cfg = cfg.updated("output", vtk=False)
-    return _tension_config(cfg, quiet=args.quiet, resume_dir=run_dir)
+    if args.max_memory is not None:
+        cfg = cfg.updated("run", max_memory=args.max_memory)
+    return _tension_config(_size_checked(cfg), quiet=args.quiet, resume_dir=run_dir)
 
 
 def _error(exc: BaseException) -> int:
@@ -1701,22 +1745,34 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Returns the exit code: 0 for a completed run, 1 for a run that stopped before its stop
     rule (its files are written), 2 for bad input (reported as one line
-    ``partfrac: error: ...`` on stderr), 130 if interrupted. Input is checked, and the
-    specimen built, before the run starts; an exception raised during the run itself is a
-    bug and propagates with its traceback.
+    ``partfrac: error: ...`` on stderr), 128 + the signal number if stopped by a signal (130
+    for SIGINT, 143 for SIGTERM; a tension run stops at the end of a step and leaves a
+    checkpoint, see :mod:`partfrac.run_signals`). Input is checked, and the specimen built,
+    before the run starts; an exception raised during the run itself is a bug and propagates
+    with its traceback. The handlers of SIGINT and SIGTERM are installed for the call and
+    restored afterwards.
     """
-    try:
+    from partfrac.run_signals import SignalGuard, signum_of
+
+    started = False
+    with SignalGuard():
         try:
-            args = _build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-            job = args.prepare(args)
-        except SystemExit as exc:  # --help, --version
-            return exc.code if isinstance(exc.code, int) else 0
-        except (ValueError, RuntimeError, OSError) as exc:  # PackingError is a RuntimeError
-            return _error(exc)
-        try:
-            return int(job())
-        except (InputError, OSError) as exc:  # writing the output files
-            return _error(exc)
-    except KeyboardInterrupt:
-        print("partfrac: interrupted", file=sys.stderr)
-        return 130
+            try:
+                args = _build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+                job = args.prepare(args)
+            except SystemExit as exc:  # --help, --version
+                return exc.code if isinstance(exc.code, int) else 0
+            except (ValueError, RuntimeError, OSError) as exc:  # PackingError is a RuntimeError
+                return _error(exc)
+            try:
+                started = True
+                return int(job())
+            except (InputError, OSError) as exc:  # writing the output files
+                return _error(exc)
+        except KeyboardInterrupt as exc:  # SIGINT, SIGTERM (run_signals.Interrupted)
+            import signal
+
+            name = signal.Signals(signum_of(exc)).name
+            what = "stopped" if started else "before the first step: nothing was started"
+            print(f"partfrac: {name}: {what}", file=sys.stderr)
+            return 128 + signum_of(exc)

@@ -306,6 +306,15 @@ def _states(law: StrutLaw, kappa: FloatArray, branch: NDArray[np.int8]) -> NDArr
     ).astype(np.int8)
 
 
+def _stop_requested(checkpoint: Callable[[DriverState], None]) -> bool:
+    """Whether the ``checkpoint`` hook asks the run to stop after this step: a hook with a
+    ``stop_requested()`` method (e.g. :class:`partfrac.run_signals.StopAtStep`) is asked
+    after every step, and called at once with the state when it answers true; it is then
+    up to the hook to stop the run (by raising)."""
+    ask = getattr(checkpoint, "stop_requested", None)
+    return bool(ask()) if callable(ask) else False
+
+
 def _event_times(
     r: FloatArray, ztol: float, lo: FloatArray, hi: FloatArray, d_ref: FloatArray
 ) -> FloatArray:
@@ -1590,7 +1599,10 @@ class EventDriver:
         on_step
             Called with the state after every step (progress reporting).
         checkpoint
-            Called with the state every ``checkpoint_every`` steps and at the end.
+            Called with the state every ``checkpoint_every`` steps and at the end; a hook
+            with a ``stop_requested()`` method is asked after every step and called at once
+            when it answers true (to stop at a step boundary: see
+            :mod:`partfrac.run_signals`).
         """
         st = self.initial_state() if resume is None else resume
         if resume is not None and self.face is not None:  # before the counters are restored
@@ -1940,7 +1952,9 @@ class EventDriver:
                 on_step(st)
             if self._stopped(st, step, load, kappa, drive_control):
                 break
-            if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
+            if checkpoint is not None and (
+                step % max(int(checkpoint_every), 1) == 0 or _stop_requested(checkpoint)
+            ):
                 self._sync_counters(st)
                 checkpoint(st)
 

@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
 from partfrac.solvers.assembly import Assembler
-from partfrac.solvers.events import DriverState, EventDriver, SolverOptions
+from partfrac.solvers.events import DriverState, EventDriver, SolverOptions, _stop_requested
 from partfrac.solvers.linear import (
     Factor,
     Factorizer,
@@ -494,7 +494,9 @@ class StepDriver(EventDriver):
                 on_step(st)
             if self._stopped(st, step, load, kappa, True):
                 break
-            if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
+            if checkpoint is not None and (
+                step % max(int(checkpoint_every), 1) == 0 or _stop_requested(checkpoint)
+            ):
                 self._sync_counters(st)
                 checkpoint(st)
 
