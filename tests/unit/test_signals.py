@@ -185,9 +185,7 @@ def test_late_signal_in_the_job_exits_130_without_traceback(
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_after_the_command_returned(
-    tmp_path: Path, sig: signal.Signals, code: int
-) -> None:
+def test_signal_after_the_command_returned(tmp_path: Path, sig: signal.Signals, code: int) -> None:
     # `python -m partfrac` whose signal comes once main() has returned (its file written)
     # while the interpreter shuts down (an atexit hook sends it): the signal's exit code and
     # one line, no traceback

@@ -51,10 +51,12 @@ BYTES_PER_STRUT = {2: 12e3, 3: 14e3}
 STRUTS_PER_NODE = {2: 2.5, 3: 5.2}
 #: Struts per node of a triangular truss (6 neighbours, each strut shared by two).
 STRUTS_PER_TRUSS_NODE = 3.0
-#: Bytes per particle while packing (centres, cell grids, k-d trees) beside the coverage
-#: mask (at most 2^27 voxels of one byte).
+#: Bytes per particle while packing (centres, cell grids, k-d trees), and of the coverage
+#: mask of a class that needs it: at most 2^27 voxels of one byte, counted as at most
+#: PACKING_MASK_PER_PARTICLE voxels per particle.
 PACKING_BYTES_PER_PARTICLE = 300.0
 PACKING_MASK_BYTES = float(1 << 27)
+PACKING_MASK_PER_PARTICLE = 1000.0
 #: 3D factor fill: ``BYTES_PER_ENTRY · (3 n^(4/3) + 25 n)`` bytes for n free DOF.
 FACTOR_BYTES_PER_ENTRY = 8.0 * 1.4
 FACTOR_FILL = (3.0, 25.0)
@@ -161,8 +163,7 @@ def estimate_work(
         a, b = FACTOR_FILL
         run += FACTOR_BYTES_PER_ENTRY * (a * dof ** (4.0 / 3.0) + b * dof)
     packing = BASE_BYTES + PACKING_BYTES_PER_PARTICLE * n_packed
-    if n_packed > 0:
-        packing += PACKING_MASK_BYTES
+    packing += min(PACKING_MASK_BYTES, PACKING_MASK_PER_PARTICLE * n_packed)
     return WorkEstimate(dim, n_packed, nodes, struts, dof, max(run, packing))
 
 
