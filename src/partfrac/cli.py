@@ -20,7 +20,10 @@ the TOML file) and runs it, so the flags and the run-file keys are the same sett
 
 Units: mm, N, MPa, N/mm. Exit codes: 0 for a completed run, 1 for a run that stopped
 before its stop rule (the files are still written) or a size-effect fit that failed, 2 for
-bad input (one line ``partfrac: error: ...`` on stderr), 130 if interrupted.
+bad input (one line ``partfrac: error: ...`` on stderr, also for a run estimated to need more
+memory than it may take, see :mod:`partfrac.run_size`), 130 if interrupted by SIGINT, 143 by
+SIGTERM (a tension run stops at the end of a step and leaves a checkpoint to resume from,
+see :mod:`partfrac.run_signals`).
 """
 
 from __future__ import annotations
