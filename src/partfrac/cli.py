@@ -955,13 +955,15 @@ def _recorded(cfg: RunConfig, job: Job) -> Job:
 
 
 def _differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
-    """Dotted keys whose values differ (output settings excepted)."""
+    """Dotted keys whose values differ (output settings and the memory limit excepted)."""
     out = []
     for section in sorted(set(a) | set(b)):
         if section == "output":
             continue
         sa, sb = a.get(section, {}), b.get(section, {})
         for key in sorted(set(sa) | set(sb)):
+            if (section, key) == ("run", "max_memory"):
+                continue  # a limit of the run, not part of its problem
             if sa.get(key) != sb.get(key):
                 out.append(f"{section}.{key} ({sa.get(key)!r} here, {sb.get(key)!r} there)")
     return out

@@ -199,3 +199,19 @@ def test_beam_counts_match_the_built_beam(depth: float) -> None:
 def test_triangular_count(args: tuple[float, float, float, float]) -> None:
     assert triangular_count(*args) == triangular_points(*args).shape[0]
     assert np.isfinite(triangular_count(0.0, 1e6, 36.0, 1e-3))
+
+
+def test_resume_with_another_memory_limit(tmp_path: Path) -> None:
+    from partfrac.cli import main
+
+    case = tmp_path / "case.toml"
+    case.write_text(
+        '[run]\ncommand = "tension"\nmax_memory = 20.0\n[specimen]\nname = "1A"\n'
+        '[output]\ndir = "r"\nvtk = false\nkeep_checkpoint = true\n'
+    )
+    assert main(["run", str(case), "--quiet"]) == 0
+    out = tmp_path / "r"
+    assert (out / "checkpoint.npz").is_file()  # kept: the run can be resumed (to its end)
+    # the limit is not part of the problem: a resumed run may be given another
+    assert main(["run", "--resume", str(out), "--max-memory", "30", "--quiet"]) == 0
+    assert "max_memory = 30.0" in (out / "config.toml").read_text()
