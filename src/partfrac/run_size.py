@@ -35,23 +35,27 @@ class RunSizeError(SizeError):
         self.detail = str(error)
 
 
-def _file_lines(path: Any) -> int:
-    """Particles of a CSV file: its lines after the header, counted in blocks; 0 for what
-    is not a readable regular file (the reader reports it)."""
+def _file_lines(path: Any) -> tuple[int, int]:
+    """(dim, particles) of a CSV file: 3 if its header names a column ``z``, and its lines
+    after the header, counted in blocks; ``(2, 0)`` for what is not a readable regular file
+    (the reader reports it)."""
     try:
         fd = os.open(Path(path), os.O_RDONLY | os.O_NONBLOCK)
     except OSError:
-        return 0
-    n, last = 0, b"\n"
+        return 2, 0
+    n, last, head = 0, b"\n", b""
     with os.fdopen(fd, "rb") as fh:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
-            return 0
+            return 2, 0
         while block := fh.read(1 << 20):
+            if not head:
+                head = block.split(b"\n", 1)[0]
             n += block.count(b"\n")
             last = block[-1:]
     if last != b"\n":
         n += 1
-    return max(n - 1, 0)
+    columns = {c.strip().lower() for c in head.decode("utf-8", "replace").split(",")}
+    return (3 if "z" in columns else 2), max(n - 1, 0)
 
 
 def _gradation_count(s: Any) -> tuple[int, float]:
@@ -62,7 +66,8 @@ def _gradation_count(s: Any) -> tuple[int, float]:
 
     dim = 2 if s.get("dim") is None else int(s["dim"])
     if s.get("particles") is not None:
-        return dim, float(_file_lines(s["particles"]))
+        file_dim, n = _file_lines(s["particles"])
+        return (file_dim if s.get("dim") is None else dim), float(n)
     if s.get("diameters") is not None:
         if s.get("counts") is not None:
             return dim, float(sum(s["counts"]))
@@ -104,7 +109,7 @@ def estimates(cfg: RunConfig) -> Iterator[tuple[str, WorkEstimate]]:
         yield key, estimate_work(dim, n)
     elif command == "bend":
         b, s = cfg["beam"], cfg["specimen"]
-        n_file = None if s.get("particles") is None else float(_file_lines(s["particles"]))
+        n_file = None if s.get("particles") is None else float(_file_lines(s["particles"])[1])
         key = next(
             (
                 f"beam.{k}"

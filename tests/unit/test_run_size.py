@@ -4,6 +4,7 @@ with 24 GB; ``--max-memory`` / ``run.max_memory`` lets a refused run through."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -215,3 +216,19 @@ def test_resume_with_another_memory_limit(tmp_path: Path) -> None:
     # the limit is not part of the problem: a resumed run may be given another
     assert main(["run", "--resume", str(out), "--max-memory", "30", "--quiet"]) == 0
     assert "max_memory = 30.0" in (out / "config.toml").read_text()
+
+
+def test_particle_files_are_counted(tmp_path: Path) -> None:
+    from partfrac.geometry import pack_random, paper_box, paper_gradation
+    from partfrac.io.particles_csv import write_particles_csv
+
+    path = tmp_path / "p.csv"
+    write_particles_csv(path, pack_random(paper_box("1A", 3), paper_gradation("1A", 3), 0))
+    cfg = _cfg({"run": {"command": "tension"}, "specimen": {"particles": str(path)}})
+    (est,) = check_config(cfg, available=24 * GB)  # type: ignore[arg-type]
+    assert (est.dim, est.n_packed) == (3, paper_gradation("1A", 3).n_particles)
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)  # not read (it would block): the reader refuses it
+    cfg = _cfg({"run": {"command": "tension"}, "specimen": {"particles": str(fifo)}})
+    (est,) = check_config(cfg, available=24 * GB)  # type: ignore[arg-type]
+    assert est.n_packed == 0
