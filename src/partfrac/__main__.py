@@ -16,9 +16,9 @@ def _late(signum: int, frame: object) -> None:
     traceback."""
     name = signal.Signals(signum).name
     if _returned:
-        line = f"partfrac: {name} after the command had returned\n"
+        line = f"partfrac: {name}: after the command had returned\n"
     else:
-        line = f"partfrac: {name} before the first step: nothing was started\n"
+        line = f"partfrac: {name}: before the first step: nothing was started\n"
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -211,7 +211,7 @@ def interrupted_message(exc: BaseException, phase: RunPhase, writer: Any) -> str
     resume = f"`partfrac run --resume {phase.out}`"
     if phase.written:
         return (
-            f"partfrac: {name} after the run's files were written: the run in {phase.out} is "
+            f"partfrac: {name}: after the run's files were written: the run in {phase.out} is "
             "complete"
         )
     written = int(getattr(writer, "n_written", 0))
@@ -219,16 +219,16 @@ def interrupted_message(exc: BaseException, phase: RunPhase, writer: Any) -> str
     have = written > 0 or phase.start > 0
     if phase.finished:
         return (
-            f"partfrac: {name} before the run's files were all written (the run had ended at "
+            f"partfrac: {name}: before the run's files were all written (the run had ended at "
             f"step {step}); {resume} writes them"
         )
     if not phase.running:
         if phase.start > 0:
             return (
-                f"partfrac: {name} before the first step: the checkpoint of step {step} is "
+                f"partfrac: {name}: before the first step: the checkpoint of step {step} is "
                 f"unchanged; {resume} goes on from it"
             )
-        return f"partfrac: {name} before the first step: nothing was started"
+        return f"partfrac: {name}: before the first step: nothing was started"
     if not have:
         return f"partfrac: {name}: stopped at once, before the first checkpoint: nothing to resume"
     if written and getattr(exc, "at_step", False):

@@ -148,7 +148,7 @@ def test_signal_during_the_final_writes_then_resume_writes_them(
     assert main(["tension", "--specimen", "1A", "--out", str(out), "--no-vtk", "--quiet"]) == code
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert re.fullmatch(
-        rf"partfrac: {sig.name} before the run's files were all written \(the run had ended at "
+        rf"partfrac: {sig.name}: before the run's files were all written \(the run had ended at "
         rf"step \d+\); `partfrac run --resume {re.escape(str(out))}` writes them",
         err,
     ), err
@@ -179,7 +179,7 @@ def test_late_signal_in_the_job_exits_130_without_traceback(
     err = capsys.readouterr().err
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1] == (
-        f"partfrac: SIGINT after the run's files were written: the run in {out} is complete"
+        f"partfrac: SIGINT: after the run's files were written: the run in {out} is complete"
     )
     assert (out / "summary.json").is_file() and (out / "history.h5").is_file()
 
@@ -200,5 +200,5 @@ def test_signal_after_the_command_returned(tmp_path: Path, sig: signal.Signals, 
     )
     assert done.returncode == code, done.stderr
     assert "Traceback" not in done.stderr
-    assert done.stderr == f"partfrac: {sig.name} after the command had returned\n"
+    assert done.stderr == f"partfrac: {sig.name}: after the command had returned\n"
     assert (tmp_path / "p.csv").is_file()

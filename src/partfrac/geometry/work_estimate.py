@@ -18,7 +18,7 @@ the kink-space matrices of small specimens weigh more), so the estimate takes th
 3A, :data:`BYTES_PER_STRUT` ``[3] = 14 kB``: the measured peaks above are 0.9 to 1.5 times
 the estimates (:data:`MEASURED_RANGE`). That is good enough for what the estimate is for:
 refusing, in well under a second, a run that cannot fit at all (10⁸ particles, a beam a
-kilometre long, a truss of 1 µm spacing), while 3D 3A (estimated at 15.2 GB) passes on a
+kilometre long, a truss of 1 µm spacing), while 3D 3A (estimated at 15.3 GB) passes on a
 machine with 24 GB.
 """
 
