@@ -69,6 +69,7 @@ from partfrac.solvers.events import (
     RunOutcome,
     SolverOptions,
     _restore_lowrank,
+    _stop_requested,
 )
 from partfrac.solvers.linear import (
     Factor,
@@ -525,7 +526,9 @@ class StepDriver(EventDriver):
                 on_step(st)
             if self._stopped(st, step, load, kappa, True):
                 break
-            if checkpoint is not None and step % max(int(checkpoint_every), 1) == 0:
+            if checkpoint is not None and (
+                step % max(int(checkpoint_every), 1) == 0 or _stop_requested(checkpoint)
+            ):
                 self._sync_counters(st)
                 checkpoint(st)
 
