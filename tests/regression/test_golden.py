@@ -1,0 +1,301 @@
+"""Golden regression: the small cases give the same bits as the files kept, per backend.
+
+Every computed number of partfrac is to stay bit for bit what it is: the bytes of
+``curve.csv``, the numbers of ``summary.json`` and of ``history.h5``. Three small runs
+(``golden_cases.GOLDEN``: 2D 1A seed 0 in tension, the d = 36 mm beam, a 3D prism of 219
+spheres) are kept under ``golden/<backend>/<case>/``:
+
+``curve.csv``
+    the file as written, compared byte for byte;
+``summary.json``
+    the summary without wall times, versions, paths and timestamps
+    (``golden_data.SUMMARY_IGNORED``), compared value by value (new keys may be added);
+``history.npz``
+    the numbers of ``history.h5`` by meaning (``golden_data``): the state changes and the
+    last snapshot whole, and the SHA-256 digest of every other array (step columns, every
+    snapshot, particles, network, and each numeric dataset and attribute of the file through
+    h5py) in ``__digests__`` (JSON: each digest and the arrays that have it; 64 bits of
+    SHA-256 of the values as float64). The arrays read by ``read_history`` must all be there; the
+    h5py ones are compared where the file still has them, so a change of the file's layout
+    alone (group names, integer or float storage of counts, added checksums) is no
+    difference.
+
+The two linear-solver backends differ from each other in the last digits, so each has its
+own files: ``cholmod`` (the ``fast`` extra installed: scikit-sparse, numba) and ``superlu``
+(without it). The backend in use is the one the code chooses
+(``partfrac.solvers.linear.cholmod_available``); its cases run in this process through the
+command line (``partfrac.cli.main``). Where CHOLMOD is in use the ``superlu`` cases run too,
+in a subprocess in which scikit-sparse and numba are marked absent
+(``golden_cases.WITHOUT_FAST``); where it is not installed the ``cholmod`` cases cannot run
+and are skipped. A backend in use without golden files fails.
+
+Regenerate the files (both backends, where CHOLMOD is installed) with::
+
+    PYTHONPATH=src python tests/regression/test_golden.py --regenerate
+
+(``--backends superlu`` for one; it prints which files changed). A change that alters results
+on purpose regenerates these files in the same commit and says why in its message. The same
+runs between two revisions, with the heavy cases: ``benchmarks/byte_identity.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import golden_cases  # noqa: E402
+import golden_data  # noqa: E402
+from golden_cases import Case  # noqa: E402
+
+GOLDEN = Path(__file__).resolve().parent / "golden"
+REGENERATE = "PYTHONPATH=src python tests/regression/test_golden.py --regenerate"
+
+
+def backend_in_use() -> str:
+    """The backend the code runs on here: ``cholmod`` where scikit-sparse imports."""
+    from partfrac.solvers.linear import cholmod_available
+
+    return "cholmod" if cholmod_available() else "superlu"
+
+
+def runnable(backend: str) -> bool:
+    """Whether ``backend``'s cases can run here (SuperLU always can)."""
+    return backend == "superlu" or backend_in_use() == "cholmod"
+
+
+def run_case(case: Case, backend: str, out: Path, files: Path) -> None:
+    """Run ``case`` on ``backend`` into ``out``: in this process on the backend in use, in a
+    subprocess without the ``fast`` extra for ``superlu`` where CHOLMOD is in use."""
+    from partfrac.cli import main
+
+    golden_cases.write_run_files(files)
+    argv = case.argv(out, files)
+    if backend == backend_in_use():
+        code = main(argv)
+        assert code == 0, f"partfrac {' '.join(argv)} exited {code}"
+        return
+    assert backend == "superlu", f"the {backend} backend cannot run here"
+    import partfrac
+
+    src = Path(partfrac.__file__).resolve().parent.parent
+    no_fast = golden_cases.without_fast_dir(files / "without-fast")
+    paths = [str(src), str(no_fast), *filter(None, os.environ.get("PYTHONPATH", "").split(":"))]
+    done = subprocess.run(
+        [sys.executable, "-m", "partfrac", *argv],
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(paths)},
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, f"partfrac {' '.join(argv)}:\n{done.stdout}\n{done.stderr}"
+
+
+def kept_whole(arrays: dict[str, np.ndarray]) -> set[str]:
+    """The keys of a golden ``history.npz`` kept as arrays (the rest as digests): the state
+    changes and every field of the last snapshot."""
+    steps = {int(k.split("/")[2]) for k in arrays if k.startswith("read/snapshots/")}
+    last = f"read/snapshots/{max(steps)}/" if steps else "-"
+    return {k for k in arrays if k.startswith(("read/state_changes/", last))}
+
+
+def write_golden(out: Path, folder: Path) -> None:
+    """Write the golden files of the run in ``out`` into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "curve.csv", folder / "curve.csv")
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    text = json.dumps(golden_data.compared_summary(summary), indent=2) + "\n"
+    (folder / "summary.json").write_text(text, encoding="utf-8")
+    arrays = golden_data.all_history_arrays(out / "history.h5")
+    whole = kept_whole(arrays)
+    keys: dict[str, list[str]] = {}  # digest -> the arrays that have it (many are equal)
+    for k in sorted(set(arrays) - whole):
+        keys.setdefault(golden_data.digest(arrays[k]), []).append(k)
+    kept = {k: arrays[k] for k in sorted(whole)}
+    kept["__digests__"] = golden_data.text_array(json.dumps(keys, indent=0, sort_keys=True))
+    np.savez_compressed(folder / "history.npz", **kept)  # type: ignore[arg-type]
+
+
+def golden_differences(folder: Path, out: Path) -> list[str]:
+    """The differences of the run in ``out`` from the golden files in ``folder``."""
+    diffs = []
+    curve = golden_data.bytes_difference(
+        (folder / "curve.csv").read_bytes(), (out / "curve.csv").read_bytes()
+    )
+    diffs += [curve] if curve else []
+    golden = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    diffs += golden_data.summary_differences(golden, summary)
+    with np.load(folder / "history.npz", allow_pickle=False) as z:
+        keys = json.loads(golden_data.array_text(z["__digests__"]))
+        digests = {k: d for d, ks in keys.items() for k in ks}
+        whole = {k: z[k] for k in z.files if k != "__digests__"}
+    history = out / "history.h5"
+    diffs += golden_data.history_differences(
+        whole, golden_data.all_history_arrays(history), digests
+    )
+    stored = golden_data.history_summary(history)
+    diffs += [f"history.h5 {d}" for d in golden_data.summary_differences(golden, stored)]
+    return diffs
+
+
+@pytest.mark.parametrize("backend", golden_cases.BACKENDS)
+@pytest.mark.parametrize("case", golden_cases.GOLDEN, ids=lambda c: c.name)
+def test_golden(case: Case, backend: str, tmp_path: Path) -> None:
+    if not runnable(backend):
+        pytest.skip(f"scikit-sparse is not installed: the {backend} backend cannot run here")
+    folder = GOLDEN / backend / case.name
+    if not (folder / "history.npz").is_file():
+        pytest.fail(f"no golden files in {folder}: write them with {REGENERATE}")
+    out = tmp_path / "run"
+    run_case(case, backend, out, tmp_path / "files")
+    diffs = golden_differences(folder, out)
+    assert not diffs, (
+        f"{case.name} on {backend} differs from its golden files ({len(diffs)} differences; "
+        f"if on purpose, regenerate them with {REGENERATE} and say why):\n" + "\n".join(diffs[:30])
+    )
+
+
+# --------------------------------------------------------------------------- the comparison
+
+
+@pytest.fixture(scope="module")
+def run_1a(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("golden") / "run"
+    tmp = out.parent
+    run_case(golden_cases.GOLDEN[0], backend_in_use(), out, tmp / "files")
+    write_golden(out, tmp / "golden")
+    return out
+
+
+def test_a_changed_last_bit_is_a_difference(run_1a: Path, tmp_path: Path) -> None:
+    """One ulp in a snapshot field, in curve.csv or in the summary is found."""
+    import h5py
+
+    golden = run_1a.parent / "golden"
+    assert golden_differences(golden, run_1a) == []
+    other = tmp_path / "run"
+    shutil.copytree(run_1a, other)
+    with h5py.File(other / "history.h5", "r+") as f:
+        name = sorted(f["snapshots"], key=int)[3]
+        kappa = f["snapshots"][name]["kappa"]
+        values = kappa[()]
+        i = int(np.flatnonzero(values)[0])
+        values[i] = np.nextafter(values[i], np.inf)
+        kappa[...] = values
+    diffs = golden_differences(golden, other)
+    assert any(d.startswith(f"read/snapshots/{name}/kappa: digest") for d in diffs), diffs
+    assert any(d.startswith(f"h5/snapshots/{name}/kappa") for d in diffs), diffs
+
+    summary = json.loads((run_1a / "summary.json").read_text())
+    summary["peak_load"] = float(np.nextafter(summary["peak_load"], 0.0))
+    (other / "summary.json").write_text(json.dumps(summary))
+    text = (run_1a / "curve.csv").read_bytes()
+    (other / "curve.csv").write_bytes(text[:-2] + bytes([text[-2] ^ 1]) + text[-1:])
+    diffs = golden_differences(golden, other)
+    assert diffs[0].startswith("curve.csv line"), diffs
+    assert any(d.startswith("summary peak_load:") for d in diffs), diffs
+
+
+def test_a_new_layout_of_the_same_numbers_is_no_difference(run_1a: Path, tmp_path: Path) -> None:
+    """Snapshot groups renamed, counts stored as integers, checksums and summary keys added,
+    wall time changed: the same numbers, no difference."""
+    import h5py
+
+    golden = run_1a.parent / "golden"
+    other = tmp_path / "run"
+    shutil.copytree(run_1a, other)
+    with h5py.File(other / "history.h5", "r+") as f:
+        for name in list(f["snapshots"]):
+            f["snapshots"].move(name, f"{int(name):06d}")
+        for col in [c for c in f["steps"] if c.startswith("n_")]:
+            data = f["steps"][col][()]
+            del f["steps"][col]
+            f["steps"].create_dataset(col, data=data.astype(np.int64))
+        f.create_dataset("checksums/steps", data=np.arange(3, dtype=np.uint64))
+    summary = json.loads((run_1a / "summary.json").read_text())
+    summary["wall_time_s"] = summary["wall_time_s"] + 1.0
+    summary["n_steps"] = int(summary["n_steps"])
+    summary["new_number"] = 1.5
+    (other / "summary.json").write_text(json.dumps(summary))
+    assert golden_differences(golden, other) == []
+
+
+def test_a_lost_number_is_a_difference(run_1a: Path, tmp_path: Path) -> None:
+    """A summary key or a step column that is no longer written is a difference."""
+    import h5py
+
+    golden = run_1a.parent / "golden"
+    other = tmp_path / "run"
+    shutil.copytree(run_1a, other)
+    summary = json.loads((run_1a / "summary.json").read_text())
+    del summary["dissipated_energy"]
+    (other / "summary.json").write_text(json.dumps(summary))
+    with h5py.File(other / "history.h5", "r+") as f:
+        f["state_changes"]["strut"][0] += 1
+    diffs = golden_differences(golden, other)
+    assert "summary dissipated_energy: missing" in diffs[0], diffs
+    assert any(d.startswith("read/state_changes/strut[0]:") for d in diffs), diffs
+
+
+def test_the_superlu_subprocess_runs_without_the_fast_extra(tmp_path: Path) -> None:
+    """The ``superlu`` subprocess sees neither scikit-sparse nor numba."""
+    no_fast = golden_cases.without_fast_dir(tmp_path)
+    code = (
+        "from importlib.util import find_spec\n"
+        "from partfrac.solvers.linear import cholmod_available\n"
+        "from partfrac.solvers.fused import available\n"
+        "print(cholmod_available(), available(), find_spec('sksparse'))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([_src(), str(no_fast)])}
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert done.stdout.split() == ["False", "False", "None"], done.stdout
+
+
+def _src() -> str:
+    import partfrac
+
+    return str(Path(partfrac.__file__).resolve().parent.parent)
+
+
+# --------------------------------------------------------------------------- regeneration
+
+
+def regenerate(backends: list[str]) -> None:
+    """Run the golden cases on ``backends`` and write their files, telling which changed."""
+    for backend in backends:
+        if not runnable(backend):
+            print(f"{backend}: scikit-sparse is not installed here; its files are left as they are")
+            continue
+        for case in golden_cases.GOLDEN:
+            folder = GOLDEN / backend / case.name
+            with tempfile.TemporaryDirectory() as tmp:
+                out = Path(tmp) / "run"
+                run_case(case, backend, out, Path(tmp) / "files")
+                before = golden_differences(folder, out) if folder.is_dir() else ["new"]
+                if folder.is_dir():
+                    shutil.rmtree(folder)
+                write_golden(out, folder)
+            state = golden_data.first(before) if before else "unchanged"
+            print(f"{backend:8s} {case.name:16s} {state}")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description="write the golden files of the regression test")
+    ap.add_argument("--regenerate", action="store_true", required=True)
+    ap.add_argument(
+        "--backends", nargs="+", choices=golden_cases.BACKENDS, default=list(golden_cases.BACKENDS)
+    )
+    regenerate(ap.parse_args().backends)
