@@ -34,9 +34,9 @@ prism, the two particle files: about a minute); 3A, d = 72 and 3D 1A are heavy (
 run by default, skipped by ``--no-heavy``). The runs go one after the other, with one BLAS
 and OpenMP thread (the drivers use one anyway), so the script takes one core.
 
-It prints one row per case and backend (curve bytes equal, summary equal, history equal, the
-first difference) and exits 1 on any difference or failed run, 0 when everything compared is
-the same.
+It prints one row per case and backend (curve bytes equal, summary equal, history equal, how
+many summary values and history arrays were compared, the first difference) and exits 1 on
+any difference or failed run, 0 when everything compared is the same.
 
 Run::
 
@@ -115,6 +115,7 @@ class Row:
     summary: str = "-"
     history: str = "-"
     first: str = ""
+    compared: str = ""
     seconds: tuple[float, float] = (0.0, 0.0)
     differences: list[str] = field(default_factory=list)
 
@@ -248,9 +249,11 @@ def compare(case: str, backend: str, a: Run, b: Run) -> Row:
         arrays_a, stored_a = golden_data.load_dump(a.dump)
         arrays_b, stored_b = golden_data.load_dump(b.dump)
         hd = golden_data.history_differences(arrays_a, arrays_b)
+        common = sum(k in arrays_b for k in arrays_a)
         hd += [f"history.h5 {d}" for d in golden_data.summary_differences(stored_a, stored_b)]
         row.history = "DIFF" if hd else "same"
         diffs += hd
+        row.compared = f"{len(golden_data.summary_leaves(sa))} / {common}"
     row.differences = diffs
     row.first = golden_data.first(diffs)
     return row
@@ -259,8 +262,17 @@ def compare(case: str, backend: str, a: Run, b: Run) -> Row:
 def print_table(rows: list[Row], trees: tuple[Tree, Tree]) -> None:
     a, b = trees
     print(f"\nA = {a.label} ({a.commit})   B = {b.label} ({b.commit})")
-    head = ("case", "backend", "curve bytes", "summary", "history", "s (A / B)", "first difference")
-    widths = (16, 8, 11, 8, 8, 13, 0)
+    head = (
+        "case",
+        "backend",
+        "curve bytes",
+        "summary",
+        "history",
+        "values",
+        "s (A / B)",
+        "first difference",
+    )
+    widths = (16, 8, 11, 8, 8, 9, 13, 0)
     print("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
     for r in rows:
         cells = (
@@ -269,6 +281,7 @@ def print_table(rows: list[Row], trees: tuple[Tree, Tree]) -> None:
             r.curve,
             r.summary,
             r.history,
+            r.compared,
             f"{r.seconds[0]:.1f} / {r.seconds[1]:.1f}",
             r.first if len(r.first) <= 120 else r.first[:117] + "...",
         )

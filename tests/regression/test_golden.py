@@ -20,6 +20,10 @@ spheres) are kept under ``golden/<backend>/<case>/``:
     alone (group names, integer or float storage of counts, added checksums) is no
     difference.
 
+Beside them, ``golden/<backend>/environment.json`` records what the last bits may also depend
+on (library versions, the BLAS libraries and the kernels OpenBLAS chose for the CPU); a
+failing case names what differs from it here.
+
 The two linear-solver backends differ from each other in the last digits, so each has its
 own files: ``cholmod`` (the ``fast`` extra installed: scikit-sparse, numba) and ``superlu``
 (without it). The backend in use is the one the code chooses
@@ -74,6 +78,22 @@ def runnable(backend: str) -> bool:
     return backend == "superlu" or backend_in_use() == "cholmod"
 
 
+def _src() -> str:
+    import partfrac
+
+    return str(Path(partfrac.__file__).resolve().parent.parent)
+
+
+def subprocess_env(backend: str, files: Path) -> dict[str, str]:
+    """The environment of a subprocess on ``backend``: this partfrac's source first, and for
+    ``superlu`` the folder that marks scikit-sparse and numba absent."""
+    paths = [_src()]
+    if backend == "superlu":
+        paths.append(str(golden_cases.without_fast_dir(files / "without-fast")))
+    paths += [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
+
+
 def run_case(case: Case, backend: str, out: Path, files: Path) -> None:
     """Run ``case`` on ``backend`` into ``out``: in this process on the backend in use, in a
     subprocess without the ``fast`` extra for ``superlu`` where CHOLMOD is in use."""
@@ -86,19 +106,85 @@ def run_case(case: Case, backend: str, out: Path, files: Path) -> None:
         assert code == 0, f"partfrac {' '.join(argv)} exited {code}"
         return
     assert backend == "superlu", f"the {backend} backend cannot run here"
-    import partfrac
-
-    src = Path(partfrac.__file__).resolve().parent.parent
-    no_fast = golden_cases.without_fast_dir(files / "without-fast")
-    paths = [str(src), str(no_fast), *filter(None, os.environ.get("PYTHONPATH", "").split(":"))]
     done = subprocess.run(
         [sys.executable, "-m", "partfrac", *argv],
-        env={**os.environ, "PYTHONPATH": os.pathsep.join(paths)},
+        env=subprocess_env(backend, files),
         capture_output=True,
         text=True,
         check=False,
     )
     assert done.returncode == 0, f"partfrac {' '.join(argv)}:\n{done.stdout}\n{done.stderr}"
+
+
+#: Prints, as JSON, what the last bits of a run may depend on besides partfrac: the versions
+#: of the numerical libraries and the BLAS libraries loaded (with the kernels OpenBLAS chose
+#: for this CPU), once CHOLMOD (where installed) and SuperLU are loaded.
+ENVIRONMENT_PROBE = """\
+import json, platform
+from importlib.metadata import PackageNotFoundError, version
+from importlib.util import find_spec
+import numpy, scipy.sparse.linalg
+from threadpoolctl import threadpool_info
+from partfrac.solvers.linear import cholmod_available
+cholmod_available()
+def v(name, module):
+    try:
+        return version(name) if find_spec(module) is not None else None
+    except PackageNotFoundError:
+        return None
+cpu = ""
+try:
+    with open("/proc/cpuinfo") as fh:
+        cpu = next((l.split(":", 1)[1].strip() for l in fh if l.startswith("model name")), "")
+except OSError:
+    pass
+print(json.dumps({
+    "python": platform.python_version(),
+    "machine": platform.machine(),
+    "cpu": cpu,
+    "packages": {
+        n: v(n, m)
+        for n, m in (("numpy", "numpy"), ("scipy", "scipy"), ("h5py", "h5py"),
+                     ("scikit-sparse", "sksparse"), ("numba", "numba"))
+    },
+    "cholmod": cholmod_available(),
+    "blas": sorted(
+        f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')} {i.get('prefix')}"
+        for i in threadpool_info() if i.get("user_api") == "blas"
+    ),
+}, indent=2, sort_keys=True))
+"""
+
+
+def environment(backend: str, files: Path) -> dict[str, object]:
+    """:data:`ENVIRONMENT_PROBE` of a process on ``backend``."""
+    done = subprocess.run(
+        [sys.executable, "-c", ENVIRONMENT_PROBE],
+        env=subprocess_env(backend, files),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    info: dict[str, object] = json.loads(done.stdout)
+    return info
+
+
+def environment_note(backend: str, files: Path, path: Path | None = None) -> str:
+    """How this environment differs from the one the golden files of ``backend`` were
+    written in (``path``, default their ``environment.json``; "" if the same or not
+    recorded)."""
+    path = GOLDEN / backend / "environment.json" if path is None else path
+    if not path.is_file():
+        return ""
+    then = json.loads(path.read_text(encoding="utf-8"))
+    now = environment(backend, files)
+    changed = [f"{k}: {then.get(k)!r} -> {now.get(k)!r}" for k in then if then[k] != now.get(k)]
+    if not changed:
+        return ""
+    return (
+        "\nThe golden files were written in another environment (another BLAS, CPU or "
+        "library version can change the last bits):\n  " + "\n  ".join(changed)
+    )
 
 
 def kept_whole(arrays: dict[str, np.ndarray]) -> set[str]:
@@ -162,7 +248,9 @@ def test_golden(case: Case, backend: str, tmp_path: Path) -> None:
     diffs = golden_differences(folder, out)
     assert not diffs, (
         f"{case.name} on {backend} differs from its golden files ({len(diffs)} differences; "
-        f"if on purpose, regenerate them with {REGENERATE} and say why):\n" + "\n".join(diffs[:30])
+        f"if on purpose, regenerate them with {REGENERATE} and say why):\n"
+        + "\n".join(diffs[:30])
+        + environment_note(backend, tmp_path / "files")
     )
 
 
@@ -250,24 +338,30 @@ def test_a_lost_number_is_a_difference(run_1a: Path, tmp_path: Path) -> None:
 
 def test_the_superlu_subprocess_runs_without_the_fast_extra(tmp_path: Path) -> None:
     """The ``superlu`` subprocess sees neither scikit-sparse nor numba."""
-    no_fast = golden_cases.without_fast_dir(tmp_path)
     code = (
         "from importlib.util import find_spec\n"
         "from partfrac.solvers.linear import cholmod_available\n"
         "from partfrac.solvers.fused import available\n"
         "print(cholmod_available(), available(), find_spec('sksparse'))\n"
     )
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([_src(), str(no_fast)])}
+    env = subprocess_env("superlu", tmp_path)
     done = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
     )
+    assert (tmp_path / "without-fast" / "sitecustomize.py").is_file()
     assert done.stdout.split() == ["False", "False", "None"], done.stdout
 
 
-def _src() -> str:
-    import partfrac
-
-    return str(Path(partfrac.__file__).resolve().parent.parent)
+def test_a_failure_names_what_changed_in_the_environment(tmp_path: Path) -> None:
+    """The failure message of a golden case says where the environment differs from the
+    golden files' (a BLAS or CPU of its own can change the last bits); nothing where not."""
+    backend = backend_in_use()
+    info = environment(backend, tmp_path)
+    path = tmp_path / "environment.json"
+    path.write_text(json.dumps(info), encoding="utf-8")
+    assert environment_note(backend, tmp_path, path) == ""
+    path.write_text(json.dumps({**info, "cpu": "another CPU"}), encoding="utf-8")
+    assert f"cpu: 'another CPU' -> {info['cpu']!r}" in environment_note(backend, tmp_path, path)
 
 
 # --------------------------------------------------------------------------- regeneration
@@ -290,6 +384,10 @@ def regenerate(backends: list[str]) -> None:
                 write_golden(out, folder)
             state = golden_data.first(before) if before else "unchanged"
             print(f"{backend:8s} {case.name:16s} {state}")
+        with tempfile.TemporaryDirectory() as tmp:
+            info = environment(backend, Path(tmp))
+        text = json.dumps(info, indent=2, sort_keys=True) + "\n"
+        (GOLDEN / backend / "environment.json").write_text(text, encoding="utf-8")
 
 
 if __name__ == "__main__":
