@@ -70,6 +70,13 @@ sys.path.insert(0, str(REGRESSION))
 import golden_cases  # noqa: E402  (tests/regression, beside the golden test)
 import golden_data  # noqa: E402
 
+#: The keys of summary.json that are not compared (at any depth): wall times, versions, paths,
+#: timestamps (``wall_time_s``, ``attempt_wall_time_s``, ``runs_wall_time_s``,
+#: ``cpu_time_s``, ``partfrac_version``, ``version``, ``particles_file``, ``out``, ``dir``,
+#: ``output_dir``, ``path``, ``timestamp``, ``started_at``, ``finished_at``, ``date``,
+#: ``host``, ``hostname``), kept in one place for this script and the golden test.
+SUMMARY_IGNORED = golden_data.SUMMARY_IGNORED
+
 #: The name of the working tree among the revisions.
 WORKTREE = "worktree"
 
@@ -322,6 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         for c in golden_cases.ALL:
             tags = [t for t, on in (("quick", c in golden_cases.QUICK), ("heavy", c.heavy)) if on]
             print(f"{c.name:16s} partfrac {' '.join(c.args)}  {' '.join(tags)}")
+        print(f"summary.json keys not compared: {', '.join(sorted(SUMMARY_IGNORED))}")
         return 0
     if not cases:
         ap.error("no case selected")
