@@ -31,7 +31,8 @@ own files: ``cholmod`` (the ``fast`` extra installed: scikit-sparse, numba) and 
 command line (``partfrac.cli.main``). Where CHOLMOD is in use the ``superlu`` cases run too,
 in a subprocess in which scikit-sparse and numba are marked absent
 (``golden_cases.WITHOUT_FAST``); where it is not installed the ``cholmod`` cases cannot run
-and are skipped. A backend in use without golden files fails.
+and are skipped. The backend in use without golden files fails (the other one without them
+is skipped).
 
 Regenerate the files (both backends, where CHOLMOD is installed) with::
 
@@ -242,7 +243,10 @@ def test_golden(case: Case, backend: str, tmp_path: Path) -> None:
         pytest.skip(f"scikit-sparse is not installed: the {backend} backend cannot run here")
     folder = GOLDEN / backend / case.name
     if not (folder / "history.npz").is_file():
-        pytest.fail(f"no golden files in {folder}: write them with {REGENERATE}")
+        message = f"no golden files in {folder}: write them with {REGENERATE}"
+        if backend != backend_in_use():  # only the backend the code runs on must have them
+            pytest.skip(message)
+        pytest.fail(message)
     out = tmp_path / "run"
     run_case(case, backend, out, tmp_path / "files")
     diffs = golden_differences(folder, out)
