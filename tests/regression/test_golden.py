@@ -46,13 +46,17 @@ runs between two revisions, with the heavy cases: ``benchmarks/byte_identity.py`
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -213,26 +217,43 @@ def write_golden(out: Path, folder: Path) -> None:
     np.savez_compressed(folder / "history.npz", **kept)  # type: ignore[arg-type]
 
 
-def golden_differences(folder: Path, out: Path) -> list[str]:
-    """The differences of the run in ``out`` from the golden files in ``folder``."""
-    diffs = []
-    curve = golden_data.bytes_difference(
-        (folder / "curve.csv").read_bytes(), (out / "curve.csv").read_bytes()
+@dataclass
+class RunNumbers:
+    """What a run's files hold that is compared: ``curve.csv``'s bytes, ``summary.json``,
+    the arrays of ``history.h5`` (:func:`golden_data.all_history_arrays`) and the summary
+    stored in it."""
+
+    curve: bytes
+    summary: dict[str, Any]
+    arrays: dict[str, np.ndarray]
+    stored_summary: dict[str, Any]
+
+
+def run_numbers(out: Path) -> RunNumbers:
+    """The :class:`RunNumbers` of the run written in ``out``."""
+    history = out / "history.h5"
+    return RunNumbers(
+        curve=(out / "curve.csv").read_bytes(),
+        summary=json.loads((out / "summary.json").read_text(encoding="utf-8")),
+        arrays=golden_data.all_history_arrays(history),
+        stored_summary=golden_data.history_summary(history),
     )
+
+
+def golden_differences(folder: Path, run: RunNumbers) -> list[str]:
+    """The differences of ``run`` from the golden files in ``folder``."""
+    diffs = []
+    curve = golden_data.bytes_difference((folder / "curve.csv").read_bytes(), run.curve)
     diffs += [curve] if curve else []
     golden = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    diffs += golden_data.summary_differences(golden, summary)
+    diffs += golden_data.summary_differences(golden, run.summary)
     with np.load(folder / "history.npz", allow_pickle=False) as z:
         keys = json.loads(golden_data.array_text(z["__digests__"]))
         digests = {k: d for d, ks in keys.items() for k in ks}
         whole = {k: z[k] for k in z.files if k != "__digests__"}
-    history = out / "history.h5"
-    diffs += golden_data.history_differences(
-        whole, golden_data.all_history_arrays(history), digests
-    )
-    stored = golden_data.history_summary(history)
-    diffs += [f"history.h5 {d}" for d in golden_data.summary_differences(golden, stored)]
+    diffs += golden_data.history_differences(whole, run.arrays, digests)
+    stored = golden_data.summary_differences(golden, run.stored_summary)
+    diffs += [f"history.h5 {d}" for d in stored]
     return diffs
 
 
@@ -249,7 +270,7 @@ def test_golden(case: Case, backend: str, tmp_path: Path) -> None:
         pytest.fail(message)
     out = tmp_path / "run"
     run_case(case, backend, out, tmp_path / "files")
-    diffs = golden_differences(folder, out)
+    diffs = golden_differences(folder, run_numbers(out))
     assert not diffs, (
         f"{case.name} on {backend} differs from its golden files ({len(diffs)} differences; "
         f"if on purpose, regenerate them with {REGENERATE} and say why):\n"
@@ -262,82 +283,94 @@ def test_golden(case: Case, backend: str, tmp_path: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def run_1a(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def run_1a(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RunNumbers]:
+    """Golden files of 1A seed 0 written now, and the numbers of the run they were made of."""
     out = tmp_path_factory.mktemp("golden") / "run"
     tmp = out.parent
     run_case(golden_cases.GOLDEN[0], backend_in_use(), out, tmp / "files")
     write_golden(out, tmp / "golden")
-    return out
+    return tmp / "golden", run_numbers(out)
 
 
-def test_a_changed_last_bit_is_a_difference(run_1a: Path, tmp_path: Path) -> None:
-    """One ulp in a snapshot field, in curve.csv or in the summary is found."""
-    import h5py
+def _copy(run: RunNumbers) -> RunNumbers:
+    return RunNumbers(
+        run.curve,
+        copy.deepcopy(run.summary),
+        {k: v.copy() for k, v in run.arrays.items()},
+        copy.deepcopy(run.stored_summary),
+    )
 
-    golden = run_1a.parent / "golden"
-    assert golden_differences(golden, run_1a) == []
-    other = tmp_path / "run"
-    shutil.copytree(run_1a, other)
-    with h5py.File(other / "history.h5", "r+") as f:
-        name = sorted(f["snapshots"], key=int)[3]
-        kappa = f["snapshots"][name]["kappa"]
-        values = kappa[()]
-        i = int(np.flatnonzero(values)[0])
-        values[i] = np.nextafter(values[i], np.inf)
-        kappa[...] = values
+
+def test_a_changed_last_bit_is_a_difference(run_1a: tuple[Path, RunNumbers]) -> None:
+    """One ulp in a snapshot field (kept as a digest), in curve.csv or in the summary is
+    found, and so is one in an array kept whole, with its place."""
+    golden, run = run_1a
+    assert golden_differences(golden, run) == []
+    other = _copy(run)
+    key = sorted(k for k in run.arrays if k.startswith("read/snapshots/") and "kappa" in k)[3]
+    same = [
+        k
+        for k, v in run.arrays.items()
+        if golden_data.digest(v) == golden_data.digest(run.arrays[key])
+    ]
+    for k in same:  # the field read through read_history and the dataset it was read from
+        i = int(np.flatnonzero(other.arrays[k])[0])
+        other.arrays[k].flat[i] = np.nextafter(other.arrays[k].flat[i], np.inf)
     diffs = golden_differences(golden, other)
-    assert any(d.startswith(f"read/snapshots/{name}/kappa: digest") for d in diffs), diffs
-    assert any(d.startswith(f"h5/snapshots/{name}/kappa") for d in diffs), diffs
+    assert f"{key}: digest differs" in diffs, diffs
+    assert any(k.startswith("h5/") and f"{k}: digest differs" in diffs for k in same), diffs
 
-    summary = json.loads((run_1a / "summary.json").read_text())
-    summary["peak_load"] = float(np.nextafter(summary["peak_load"], 0.0))
-    (other / "summary.json").write_text(json.dumps(summary))
-    text = (run_1a / "curve.csv").read_bytes()
-    (other / "curve.csv").write_bytes(text[:-2] + bytes([text[-2] ^ 1]) + text[-1:])
+    other = _copy(run)
+    other.summary["peak_load"] = float(np.nextafter(run.summary["peak_load"], 0.0))
+    other.curve = run.curve[:-2] + bytes([run.curve[-2] ^ 1]) + run.curve[-1:]
+    changes = other.arrays["read/state_changes/step"]
+    changes[-1] += 1
     diffs = golden_differences(golden, other)
     assert diffs[0].startswith("curve.csv line"), diffs
     assert any(d.startswith("summary peak_load:") for d in diffs), diffs
+    n = changes.size
+    assert (
+        f"read/state_changes/step[{n - 1}]: {changes[-1] - 1} -> {changes[-1]} (1 of {n} differ)"
+        in diffs
+    )
 
 
-def test_a_new_layout_of_the_same_numbers_is_no_difference(run_1a: Path, tmp_path: Path) -> None:
-    """Snapshot groups renamed, counts stored as integers, checksums and summary keys added,
-    wall time changed: the same numbers, no difference."""
-    import h5py
-
-    golden = run_1a.parent / "golden"
-    other = tmp_path / "run"
-    shutil.copytree(run_1a, other)
-    with h5py.File(other / "history.h5", "r+") as f:
-        for name in list(f["snapshots"]):
-            f["snapshots"].move(name, f"{int(name):06d}")
-        for col in [c for c in f["steps"] if c.startswith("n_")]:
-            data = f["steps"][col][()]
-            del f["steps"][col]
-            f["steps"].create_dataset(col, data=data.astype(np.int64))
-        f.create_dataset("checksums/steps", data=np.arange(3, dtype=np.uint64))
-    summary = json.loads((run_1a / "summary.json").read_text())
-    summary["wall_time_s"] = summary["wall_time_s"] + 1.0
-    summary["n_steps"] = int(summary["n_steps"])
-    summary["new_number"] = 1.5
-    (other / "summary.json").write_text(json.dumps(summary))
+def test_a_new_layout_of_the_same_numbers_is_no_difference(
+    run_1a: tuple[Path, RunNumbers],
+) -> None:
+    """Snapshot groups renamed, counts stored as integers (or floats), checksums and summary
+    keys added, wall time changed: the same numbers, no difference."""
+    golden, run = run_1a
+    other = _copy(run)
+    for key in [k for k in other.arrays if k.startswith("h5/snapshots/")]:
+        parts = re.match(r"([^/@]*)(.*)", key.removeprefix("h5/snapshots/"))
+        assert parts is not None
+        name, rest = parts.groups()
+        other.arrays[f"h5/snapshots/renamed-{name}{rest}"] = other.arrays.pop(key)
+    counts = [k for k in other.arrays if k.startswith(("h5/steps/n_", "read/steps/n_"))]
+    assert counts
+    for key in counts:  # integers stored as floats, or floats as integers
+        kind = other.arrays[key].dtype.kind
+        other.arrays[key] = other.arrays[key].astype(np.float64 if kind in "iu" else np.int64)
+    other.arrays["h5/checksums/steps"] = np.arange(3, dtype=np.uint64)
+    other.summary["wall_time_s"] = run.summary["wall_time_s"] + 1.0
+    other.summary["n_steps"] = float(run.summary["n_steps"])
+    other.summary["new_number"] = 1.5
     assert golden_differences(golden, other) == []
 
 
-def test_a_lost_number_is_a_difference(run_1a: Path, tmp_path: Path) -> None:
-    """A summary key or a step column that is no longer written is a difference."""
-    import h5py
-
-    golden = run_1a.parent / "golden"
-    other = tmp_path / "run"
-    shutil.copytree(run_1a, other)
-    summary = json.loads((run_1a / "summary.json").read_text())
-    del summary["dissipated_energy"]
-    (other / "summary.json").write_text(json.dumps(summary))
-    with h5py.File(other / "history.h5", "r+") as f:
-        f["state_changes"]["strut"][0] += 1
+def test_a_lost_number_is_a_difference(run_1a: tuple[Path, RunNumbers]) -> None:
+    """A summary key or an array of read_history that is no longer written is a difference;
+    a count that is no longer an integer is one too."""
+    golden, run = run_1a
+    other = _copy(run)
+    del other.summary["dissipated_energy"]
+    del other.arrays["read/steps/P"]
+    other.arrays["read/steps/n_elastic"] = other.arrays["read/steps/n_elastic"] + 0.5
     diffs = golden_differences(golden, other)
     assert "summary dissipated_energy: missing" in diffs[0], diffs
-    assert any(d.startswith("read/state_changes/strut[0]:") for d in diffs), diffs
+    assert "read/steps/P: missing" in diffs, diffs
+    assert "read/steps/n_elastic: digest differs" in diffs, diffs
 
 
 def test_the_superlu_subprocess_runs_without_the_fast_extra(tmp_path: Path) -> None:
@@ -382,7 +415,9 @@ def regenerate(backends: list[str]) -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 out = Path(tmp) / "run"
                 run_case(case, backend, out, Path(tmp) / "files")
-                before = golden_differences(folder, out) if folder.is_dir() else ["new"]
+                before = (
+                    golden_differences(folder, run_numbers(out)) if folder.is_dir() else ["new"]
+                )
                 if folder.is_dir():
                     shutil.rmtree(folder)
                 write_golden(out, folder)
