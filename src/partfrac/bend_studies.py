@@ -495,7 +495,7 @@ def bend_size_effect(
     depths
         Beam depths d, mm (the paper: 36, 72, 144); every depth is run with every seed.
     seeds
-        Packing seeds.
+        Packing seeds, each once (a repeated seed raises ValueError).
     out_dir
         Folder of the results: one sub-folder per run (``d<depth>_seed<seed>``: the run's
         files and ``record.json``), ``fit.json``, ``regression.png``, ``size_effect.png``,
@@ -542,6 +542,9 @@ def bend_size_effect(
                 f"specimen_kwargs: expected no {key!r} (similar beams: give span_to_depth, "
                 f"notch_ratio, seeds, props), got {skw[key]!r}"
             )
+    from partfrac.validation import distinct_seeds
+
+    seed_list = distinct_seeds(seeds)
     if figures not in ("all", "first", "none"):
         raise ValueError(f"figures: expected 'all', 'first' or 'none', got {figures!r}")
     if (g is None) != (g_prime is None):
@@ -553,7 +556,6 @@ def bend_size_effect(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     depth_list = [float(d) for d in depths]
-    seed_list = [int(s) for s in seeds]
     if not depth_list or not seed_list:
         raise ValueError(f"depths: expected at least one depth and one seed, got {depth_list}")
     if E is None:

@@ -107,39 +107,76 @@ class InputError(PartfracError, ValueError):
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose usage errors raise :class:`InputError` instead of exiting."""
+    """An argument parser whose usage errors raise :class:`InputError` instead of exiting,
+    and that takes flags only as written in full (no abbreviations: ``--thick`` is not
+    ``--thickness``, so a flag added later never changes what an old command line means)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         raise InputError(f"{message} (see {self.prog} --help)")
 
 
 def _seed(text: str) -> int:
-    """A packing seed: a non-negative integer."""
+    """A packing seed: ASCII digits, an integer in [0, 2**64)."""
+    from partfrac.validation import SEED_EXPECTED, ascii_natural, is_seed
+
     try:
-        value = int(text)
+        value = ascii_natural(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected {SEED_EXPECTED} in ASCII digits, got {text!r}"
+        ) from None
+    if not is_seed(value):
+        raise argparse.ArgumentTypeError(f"expected {SEED_EXPECTED}, got {text!r}")
     return value
 
 
 def _count(text: str) -> int:
-    """A positive integer."""
+    """A positive integer in ASCII digits."""
+    from partfrac.validation import ascii_natural
+
     try:
-        value = int(text)
+        value = ascii_natural(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a positive integer in ASCII digits, got {text!r}"
+        ) from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def _real(text: str) -> float:
+    """A number written in ASCII (``float`` would also take ``'١٢'`` and ``'1_0'``); its range
+    is checked with the run configuration."""
+    if not text.isascii() or "_" in text:
+        raise argparse.ArgumentTypeError(f"expected a number in ASCII digits, got {text!r}")
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _integer(text: str) -> int:
+    """An integer in ASCII digits (``--dim``, ``--props``: their choices are checked after)."""
+    from partfrac.validation import ascii_int
+
+    try:
+        return ascii_int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer in ASCII digits, got {text!r}"
+        ) from None
 
 
 # ---------------------------------------------------------------------------- parser pieces
 def _add_dim(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument(
         "--dim",
-        type=int,
+        type=_integer,
         choices=[2, 3],
         default=None,
         help="2 (circles in an L x d rectangle) or 3 (spheres in an L x d x d prism, the 2D "
@@ -167,13 +204,13 @@ def _add_specimen(p: argparse.ArgumentParser, what: str) -> None:
     )
     p.add_argument(
         "--depth",
-        type=float,
+        type=_real,
         default=None,
         help="specimen depth d, mm, with --particles (default: the particles' extent in y)",
     )
     p.add_argument(
         "--length",
-        type=float,
+        type=_real,
         default=None,
         help="specimen length L, mm, with --particles (default: the particles' extent in x)",
     )
@@ -183,22 +220,22 @@ def _add_material(p: argparse.ArgumentParser) -> None:
     mat = p.add_argument_group("material and model")
     mat.add_argument(
         "--Gf",
-        type=float,
+        type=_real,
         default=0.024,
         help="fracture energy of the matrix layer G_f, N/mm (default 0.024 = 24 N/m)",
     )
     mat.add_argument(
-        "--ft", type=float, default=3.0, help="tensile strength of the matrix f_t, MPa (default 3)"
+        "--ft", type=_real, default=3.0, help="tensile strength of the matrix f_t, MPa (default 3)"
     )
     mat.add_argument(
         "--Em",
-        type=float,
+        type=_real,
         default=30000.0,
         help="Young's modulus of the matrix E_m, MPa (default 30000)",
     )
     mat.add_argument(
         "--Ea",
-        type=float,
+        type=_real,
         default=None,
         help="Young's modulus of the particles E_a, MPa (default 6 E_m)",
     )
@@ -211,23 +248,23 @@ def _add_material(p: argparse.ArgumentParser) -> None:
     )
     mat.add_argument(
         "--beta",
-        type=float,
+        type=_real,
         default=1.65,
         help="influence-zone factor: struts join particles with L < beta (r_i + r_j) "
         "(dimensionless, default 1.65)",
     )
     mat.add_argument(
         "--gamma",
-        type=float,
+        type=_real,
         default=0.9,
         help="particle-segment factor L_i = gamma r_i (dimensionless, default 0.9)",
     )
     mat.add_argument(
-        "--thickness", type=float, default=1.0, help="specimen thickness b, mm (default 1)"
+        "--thickness", type=_real, default=1.0, help="specimen thickness b, mm (default 1)"
     )
     mat.add_argument(
         "--grip-width",
-        type=float,
+        type=_real,
         default=None,
         help="width w of each rigid grip band at the ends, mm (default beta r_max, 9.9 mm for "
         "the paper's gradation)",
@@ -239,7 +276,7 @@ def _add_solver(p: argparse.ArgumentParser, *, displacement_only: bool = False) 
     if displacement_only:
         run.add_argument(
             "--max-displacement",
-            type=float,
+            type=_real,
             default=None,
             help="end displacement of the elastic run, mm (default the paper's strain: "
             "0.004 mm x L / 384 mm, exactly 0.004 mm on 3A)",
@@ -247,27 +284,27 @@ def _add_solver(p: argparse.ArgumentParser, *, displacement_only: bool = False) 
         return
     run.add_argument(
         "--stop-fraction",
-        type=float,
+        type=_real,
         default=0.1,
         help="stop after the peak once the load has fallen to this fraction of it, in (0, 1) "
         "(default 0.1)",
     )
     run.add_argument(
         "--max-displacement",
-        type=float,
+        type=_real,
         default=None,
         help="or stop at this load-point displacement, mm (default: no limit)",
     )
     run.add_argument(
         "--max-step",
-        type=float,
+        type=_real,
         default=None,
         help="largest load-point displacement increment of one step, mm "
         "(default: steps end at strut events)",
     )
     run.add_argument(
         "--tol",
-        type=float,
+        type=_real,
         default=1e-10,
         help="relative equilibrium residual accepted at the end of a step (default 1e-10)",
     )
@@ -281,7 +318,7 @@ def _add_solver(p: argparse.ArgumentParser, *, displacement_only: bool = False) 
     )
     run.add_argument(
         "--steps-per-crack",
-        type=float,
+        type=_real,
         default=50.0,
         help="steps driver: steps to dissipate the fracture energy of one cross-section "
         "(default 50; more steps, smaller error)",
@@ -345,7 +382,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     ten.add_argument(
         "--gauge",
-        type=float,
+        type=_real,
         nargs=2,
         metavar=("X_A", "X_B"),
         default=None,
@@ -446,13 +483,13 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     siz.add_argument(
         "--d-a",
-        type=float,
+        type=_real,
         default=12.0,
         help="maximum aggregate size d_a of X = d/d_a, mm (default 12)",
     )
     siz.add_argument(
         "--f-u",
-        type=float,
+        type=_real,
         default=None,
         help="reference strength f_u of the law, MPa (default --ft, 3)",
     )
@@ -537,8 +574,8 @@ def _positive_float(text: str) -> float:
     import math
 
     try:
-        value = float(text)
-    except ValueError:
+        value = _real(text)
+    except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
@@ -548,11 +585,11 @@ def _positive_float(text: str) -> float:
 def _add_beam(p: argparse.ArgumentParser) -> None:
     beam = p.add_argument_group("beam (defaults: the paper's geometry)")
     beam.add_argument(
-        "--depth", type=float, default=36.0, help="beam depth d, mm (the paper: 36, 72, 144)"
+        "--depth", type=_real, default=36.0, help="beam depth d, mm (the paper: 36, 72, 144)"
     )
     beam.add_argument(
         "--props",
-        type=int,
+        type=_integer,
         choices=[1, 2, 3],
         default=1,
         help="the paper's matrix property set: 1 (G_f = 0.024 N/mm, f_t = 3 MPa), 2 (0.024, "
@@ -569,23 +606,23 @@ def _add_beam(p: argparse.ArgumentParser) -> None:
         "S + 2 overhang long and --depth deep (hybrid: the particles wholly inside the "
         "central region are kept)",
     )
-    beam.add_argument("--span", type=float, default=None, help="support span S, mm (8 d / 3)")
+    beam.add_argument("--span", type=_real, default=None, help="support span S, mm (8 d / 3)")
     beam.add_argument(
         "--overhang",
-        type=float,
+        type=_real,
         default=None,
         help="length beyond each support, mm (default d / 12)",
     )
     beam.add_argument(
         "--notch-depth",
-        type=float,
+        type=_real,
         default=None,
         help="notch depth a0 at mid-span, a line severing the struts crossing it, mm "
         "(default d / 6; 0: unnotched)",
     )
     beam.add_argument(
         "--pad-width",
-        type=float,
+        type=_real,
         default=None,
         help="radius around the load and support points within which particles form one "
         "rigid pad, free to rotate, mm (default beta r_max, 9.9 mm)",
@@ -599,13 +636,13 @@ def _add_beam(p: argparse.ArgumentParser) -> None:
     )
     beam.add_argument(
         "--region-width",
-        type=float,
+        type=_real,
         default=None,
         help="width of the random region of a hybrid beam, mm (default 96 = 8 d_a)",
     )
     beam.add_argument(
         "--truss-spacing",
-        type=float,
+        type=_real,
         default=None,
         help="spacing of the elastic truss of a hybrid beam, mm (default 3)",
     )
@@ -615,22 +652,22 @@ def _add_beam_material(p: argparse.ArgumentParser) -> None:
     mat = p.add_argument_group("material and model")
     mat.add_argument(
         "--Gf",
-        type=float,
+        type=_real,
         default=None,
         help="fracture energy of the matrix layer G_f, N/mm (default: from --props)",
     )
     mat.add_argument(
         "--ft",
-        type=float,
+        type=_real,
         default=None,
         help="tensile strength of the matrix f_t, MPa (default: from --props)",
     )
     mat.add_argument(
-        "--Em", type=float, default=None, help="Young's modulus of the matrix E_m, MPa (30000)"
+        "--Em", type=_real, default=None, help="Young's modulus of the matrix E_m, MPa (30000)"
     )
     mat.add_argument(
         "--Ea",
-        type=float,
+        type=_real,
         default=None,
         help="Young's modulus of the particles E_a, MPa (default 6 E_m)",
     )
@@ -642,17 +679,17 @@ def _add_beam_material(p: argparse.ArgumentParser) -> None:
     )
     mat.add_argument(
         "--beta",
-        type=float,
+        type=_real,
         default=None,
         help="influence-zone factor (dimensionless, default 1.65)",
     )
     mat.add_argument(
         "--gamma",
-        type=float,
+        type=_real,
         default=None,
         help="particle-segment factor (dimensionless, default 0.9)",
     )
-    mat.add_argument("--thickness", type=float, default=None, help="thickness b, mm (default 1)")
+    mat.add_argument("--thickness", type=_real, default=None, help="thickness b, mm (default 1)")
 
 
 def _add_control(p: argparse.ArgumentParser) -> None:
@@ -670,7 +707,7 @@ def _add_bend_study(p: argparse.ArgumentParser) -> None:
     bend = p.add_argument_group("notched beams (--test bend)")
     bend.add_argument(
         "--props",
-        type=int,
+        type=_integer,
         choices=[1, 2, 3],
         default=None,
         help="the paper's matrix property set 1, 2 or 3 (default 1); --Gf/--ft override it",
@@ -1236,8 +1273,8 @@ def _depth_of(text: str) -> float:
     import math
 
     try:
-        value = float(text)
-    except ValueError:
+        value = _real(text)
+    except argparse.ArgumentTypeError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
         raise InputError(f"--sizes: expected beam depths in mm with --test bend, got {text!r}")

@@ -53,6 +53,7 @@ from types import MappingProxyType
 from typing import Any
 
 from partfrac.errors import PartfracError
+from partfrac.validation import MAGNITUDE_TEXT, SEED_EXPECTED, carried, duplicates, is_seed
 
 __all__ = [
     "COMMANDS",
@@ -130,6 +131,8 @@ def _number(expected: str, ok: Callable[[float], bool]) -> Callable[[Any], float
             raise _Bad(expected) from None
         if not (math.isfinite(x) and ok(x)):
             raise _Bad(expected)
+        if not carried(x):  # e.g. a subnormal 1e-320, or 1e308 whose products overflow
+            raise _Bad(f"{expected}, of {MAGNITUDE_TEXT}")
         return x
 
     return parse
@@ -213,7 +216,7 @@ def _paper_name(value: Any) -> str:
 
 _POS_MM = "a positive finite number in mm"
 _positive_mm = _number(_POS_MM, lambda x: x > 0)
-_seed = _integer("a non-negative integer", lambda n: n >= 0)
+_seed = _integer(SEED_EXPECTED, is_seed)
 
 
 @dataclass(frozen=True)
@@ -491,7 +494,7 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
                 unset="1A, 2A, 3A (tension); 36, 72, 144 mm (bend)",
             ),
             "seeds": _key(
-                _listed(_seed, "a non-empty list of non-negative integers"),
+                _listed(_seed, f"a non-empty list of seeds, each {SEED_EXPECTED}"),
                 (0, 1, 2, 3),
                 "packing seeds",
             ),
@@ -882,6 +885,14 @@ def _cross_checks(
                         )
                 if "name" in spec and spec["name"] is None:
                     spec["name"] = "1A"
+    material = values.get("material")
+    if material is not None and material.get("E_a") is None and "E_m" in material:
+        if not carried(6.0 * material["E_m"]):
+            raise fail(
+                "material.E_m",
+                f"a modulus in MPa whose default E_a = 6 E_m is of {MAGNITUDE_TEXT} (or give E_a)",
+                material["E_m"],
+            )
     control = values.get("control")
     loading = values.get("loading") or {}
     gauge = loading.get("gauge")
@@ -939,6 +950,14 @@ def _test_defaults(
                 raise fail("size_effect.sizes", f"{what} for test = {se['test']!r}", wrong[0])
             if len(set(se["sizes"])) != len(se["sizes"]):
                 raise fail("size_effect.sizes", "each size once", list(se["sizes"]))
+        repeated = duplicates(se["seeds"])
+        if repeated:  # a realisation counted twice would weigh double in the fit
+            raise fail(
+                "size_effect.seeds",
+                "each seed once (a repeated seed repeats the same realisation)",
+                list(se["seeds"]),
+                f"repeated: {', '.join(map(str, repeated))}",
+            )
         if (se["g"] is None) != (se["g_prime"] is None):
             missing = "g_prime" if se["g_prime"] is None else "g"
             raise fail(f"size_effect.{missing}", "g and g_prime together", None)

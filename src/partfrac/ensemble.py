@@ -425,11 +425,13 @@ class EnsembleCase:
             self, "props", tuple(_check_props(j, p, src) for j, p in enumerate(props))
         )
         object.__setattr__(self, "control", _check_control(self.control, src))
+        from partfrac.validation import SEED_EXPECTED, is_seed
+
         for key, value in (("root_seed", self.root_seed), ("bootstrap.seed", self.bootstrap_seed)):
             if key == "bootstrap.seed" and value is None:
                 continue
-            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
-                raise EnsembleCaseError(f"ensemble.{key}", "a non-negative integer", value, src)
+            if not is_seed(value):
+                raise EnsembleCaseError(f"ensemble.{key}", SEED_EXPECTED, value, src)
         if self.seeds is not None:
             object.__setattr__(
                 self, "seeds", parse_seeds(self.seeds, key="ensemble.seeds", source=src)
@@ -533,7 +535,22 @@ def load_case(path: str | os.PathLike[str]) -> EnsembleCase:
     return EnsembleCase.from_mapping(data, source=str(p))
 
 
-_SEED_TOKEN = re.compile(r"^(\d+)(?:-(\d+))?$")
+_SEED_TOKEN = re.compile(r"([0-9]+)(?:-([0-9]+))?", re.ASCII)
+#: What separates the tokens of a seed list: ASCII white space (one comma may also stand
+#: between two tokens, with white space around it).
+_SEED_SPACE = re.compile(r"[ \t\r\n]+", re.ASCII)
+_SEED_COMMA = re.compile(r"[ \t\r\n]*,[ \t\r\n]*", re.ASCII)
+
+
+def _seed_tokens(text: str) -> list[str]:
+    """The tokens of ``"0-9,20-29 40"``; an empty token (``"1,,2"``, ``",1"``) is refused
+    by the caller's token check, since it matches no seed."""
+    out: list[str] = []
+    text = _SEED_COMMA.sub(",", text.strip(" \t\r\n"))
+    for word in _SEED_SPACE.split(text):
+        if word:
+            out.extend(word.split(","))
+    return out
 
 
 def parse_seeds(
@@ -541,25 +558,28 @@ def parse_seeds(
 ) -> tuple[int, ...]:
     """Seed indices from ``"0-99"``, ``"0 1 2"``, ``"0-9,20-29"`` or a list of integers.
 
-    Ranges include both ends. Returns the indices sorted ascending.
+    Ranges include both ends; every seed is an integer in ``[0, 2**64)`` written in ASCII
+    digits (:data:`partfrac.validation.SEED_BOUND`). Returns the indices sorted ascending.
 
     Raises
     ------
     EnsembleCaseError
-        Naming the token at fault: not a non-negative integer or range, a range that runs
-        backwards, a seed given twice, none at all, or more than 1,000,000.
+        Naming the token at fault: not a seed or a range of seeds (an empty token between
+        two commas, a sign, a digit of another script, a seed of 2**64 or more), a range
+        that runs backwards, a seed given twice, none at all, or more than 1,000,000.
     """
+    from partfrac.validation import SEED_EXPECTED, duplicates, is_seed
 
     def bad(expected: str, got: Any) -> EnsembleCaseError:
         return EnsembleCaseError(key, expected, got, source)
 
     if isinstance(seeds, str):
-        tokens: list[Any] = [t for t in re.split(r"[,\s]+", seeds.strip()) if t]
+        tokens: list[Any] = _seed_tokens(seeds)
     elif isinstance(seeds, Iterable):
         tokens = []
         for item in seeds:
             if isinstance(item, str):
-                tokens.extend(t for t in re.split(r"[,\s]+", item.strip()) if t)
+                tokens.extend(_seed_tokens(item))
             else:
                 tokens.append(item)
     else:
@@ -567,17 +587,23 @@ def parse_seeds(
     out: list[int] = []
     for t in tokens:
         if isinstance(t, bool) or not isinstance(t, int | str | np.integer):
-            raise bad("non-negative integers", t)
+            raise bad(SEED_EXPECTED, t)
         if isinstance(t, int | np.integer):
-            if t < 0:
-                raise bad("non-negative integers", int(t))
+            if not is_seed(t):
+                raise bad(SEED_EXPECTED, int(t))
             out.append(int(t))
             continue
-        m = _SEED_TOKEN.match(t)
+        m = _SEED_TOKEN.fullmatch(t)
         if m is None:
-            raise bad("a non-negative integer or a range such as 0-99 (both ends included)", t)
+            what = "an empty seed between commas" if t == "" else t
+            raise bad(
+                f"{SEED_EXPECTED} in ASCII digits or a range such as 0-99 (both ends included)",
+                _Said(what) if t == "" else what,
+            )
         lo = int(m.group(1))
         hi = lo if m.group(2) is None else int(m.group(2))
+        if not is_seed(hi):
+            raise bad(f"each seed {SEED_EXPECTED}", t)
         if hi < lo:
             raise bad("a range whose end is not below its start", t)
         if hi - lo + len(out) >= _MAX_SEEDS:
@@ -585,10 +611,10 @@ def parse_seeds(
         out.extend(range(lo, hi + 1))
     if not out:
         raise bad("at least one seed index", seeds)
-    uniq, counts = np.unique(np.array(out, dtype=np.int64), return_counts=True)
-    if np.any(counts > 1):
-        raise bad("each seed once", _Said(f"{uniq[counts > 1][:10].tolist()} repeated"))
-    return tuple(int(s) for s in uniq)
+    repeated = duplicates(out)
+    if repeated:
+        raise bad("each seed once", _Said(f"{sorted(repeated)[:10]} repeated"))
+    return tuple(sorted(out))
 
 
 # ---------------------------------------------------------------------------- realisations
@@ -1749,12 +1775,24 @@ def _write_summary(
 
 
 # ---------------------------------------------------------------------------- command line
+def _int_arg(text: str) -> int:
+    """An integer flag in ASCII digits (its range is checked by :func:`check_engine`)."""
+    from partfrac.validation import ascii_int
+
+    try:
+        return ascii_int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer in ASCII digits, got {text!r}"
+        ) from None
+
+
 def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--workers``, ``--scheduler`` and ``--retries`` (for ``partfrac size-effect`` too)."""
     eng = parser.add_argument_group("parallel runs")
     eng.add_argument(
         "--workers",
-        type=int,
+        type=_int_arg,
         default=None,
         metavar="N",
         help="processes of the local pool (default: the number of CPUs); 1 runs in this process",
@@ -1768,7 +1806,7 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     )
     eng.add_argument(
         "--retries",
-        type=int,
+        type=_int_arg,
         default=1,
         metavar="N",
         help="reruns of a realisation whose worker died or that raised (default 1)",

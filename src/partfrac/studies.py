@@ -227,7 +227,8 @@ def tension_size_effect(
         Paper specimen names giving the size and gradation (``"1A"``, ``"2A"``, ``"3A"``; the
         letter does not matter, the seed makes the configuration).
     seeds
-        Packing seeds; every size is run with every seed.
+        Packing seeds, each once (a repeated seed raises ValueError); every size is run with
+        every seed.
     out_dir
         Directory for the results: one sub-directory per run (``<size>_seed<seed>``, files
         written as each run finishes), ``fit.json``, ``regression.png``, ``size_effect.png``
@@ -249,13 +250,15 @@ def tension_size_effect(
         ``*_stderr`` (None with an ``error`` message if the law cannot be fitted), ``r2``,
         ``sigma_N_by_size`` and ``post_peak_slope_by_size`` (per depth: n, mean, std), ``runs``.
     """
+    from partfrac.validation import distinct_seeds
+
+    seed_list = distinct_seeds(seeds)
     skw = dict(specimen_kwargs or {})
     f_u = float(skw.get("f_t", 3.0)) if f_u is None else float(f_u)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records: list[dict[str, Any]] = []
     curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    seed_list = list(seeds)
     for size in sizes:
         for k, seed in enumerate(seed_list):
             name = f"{size}_seed{seed}"

@@ -119,7 +119,10 @@ def test_size_effect_fits_a_table(tmp_path: Path, capsys: pytest.CaptureFixture[
             r"--sizes: expected beam depths in mm with --test bend, got '4A'",
         ),
         (["size-effect", "--sizes", "1A", "4A"], r"--sizes: expected a non-empty list of paper"),
-        (["size-effect", "--seeds", "-1"], r"argument --seeds: expected a non-negative integer"),
+        (
+            ["size-effect", "--seeds", "-1"],
+            r"argument --seeds: expected an integer in \[0, 2\*\*64\)",
+        ),
         (["size-effect", "--Gf", "0"], r"--Gf: expected a positive finite number in N/mm"),
         (["size-effect", "--stop-fraction", "0"], r"--stop-fraction: expected a fraction"),
         (["size-effect", "--table", "{tmp}/none.csv"], r"no such file"),

@@ -73,8 +73,11 @@ def test_the_examples_load(tmp_path: Path) -> None:
             "[control]\nmax_step = 2\nmax_displacement = 1",
             r"control\.max_step: expected an increment",
         ),
-        ("[specimen]\nseed = -1", r"specimen\.seed: expected a non-negative integer, got -1"),
-        ("[specimen]\nseed = 1.5", r"specimen\.seed: expected a non-negative integer, got 1.5"),
+        ("[specimen]\nseed = -1", r"specimen\.seed: expected an integer in \[0, 2\*\*64\), got -1"),
+        (
+            "[specimen]\nseed = 1.5",
+            r"specimen\.seed: expected an integer in \[0, 2\*\*64\), got 1.5",
+        ),
         ('[specimen]\nname = "4A"', r"specimen\.name: expected one of 1A"),
         ("[specimen]\ndepth = 30", r"specimen\.depth: expected no size for a paper specimen"),
         ('[specimen]\nparticles = "p.csv"\nname = "1A"', r"specimen\.name: expected no paper name"),
@@ -187,7 +190,7 @@ def test_dump_round_trips(tmp_path: Path, command: str) -> None:
 def test_dump_writes_values_that_read_back_exactly(tmp_path: Path) -> None:
     text = (
         "[specimen]\nparticles = 'we\"ird\\\\ na\\u00efme.csv'\ndepth = 36.000000000000007\n"
-        "[material]\nG_f = 0.1\nE_a = 1e300\n[control]\ntol = 1.5e-11\nmax_step = 3e-6\n"
+        "[material]\nG_f = 0.1\nE_a = 1.2345678901234567e29\n[control]\ntol = 1.5e-11\nmax_step = 3e-6\n"
     )
     cfg = loads_config(text, base_dir=tmp_path)
     again = loads_config(cfg.to_toml(), base_dir=tmp_path)

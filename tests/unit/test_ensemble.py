@@ -62,8 +62,11 @@ def test_parse_seeds_forms() -> None:
     ("text", "match"),
     [
         ("", "seeds: expected at least one seed"),
-        ("0-x", "seeds: expected a non-negative integer or a range .* got '0-x'"),
-        ("-1", "seeds: expected a non-negative integer or a range"),
+        (
+            "0-x",
+            "seeds: expected an integer in \\[0, 2\\*\\*64\\) in ASCII digits or a range .* got '0-x'",
+        ),
+        ("-1", "seeds: expected an integer in \\[0, 2\\*\\*64\\) in ASCII digits or a range"),
         ("9-3", "seeds: expected a range whose end is not below its start, got '9-3'"),
         ("0-3,2", r"seeds: expected each seed once, got \[2\] repeated"),
         ("0-2000000", "seeds: expected at most 1000000 seeds"),
@@ -135,8 +138,8 @@ seed = 5
         ("sizes = []", "ensemble.sizes: expected a non-empty list of paper specimen names"),
         ('sizes = ["1A", "4A"]', r"ensemble.sizes\[1\]: expected one of 1A, .*, got '4A'"),
         ('sizes = ["1A", "1a"]', r"ensemble.sizes\[1\]: expected each size once"),
-        ("root_seed = -1", "ensemble.root_seed: expected a non-negative integer, got -1"),
-        ("root_seed = 1.5", "ensemble.root_seed: expected a non-negative integer, got 1.5"),
+        ("root_seed = -1", r"ensemble.root_seed: expected an integer in \[0, 2\*\*64\), got -1"),
+        ("root_seed = 1.5", r"ensemble.root_seed: expected an integer in \[0, 2\*\*64\), got 1.5"),
         (
             'sizes = ["1A"]\nprops = [{G_f = 0.024}, {G_f = -1}]',
             r"ensemble.props\[1\].G_f: expected a positive finite number in N/mm, got -1",

@@ -220,6 +220,13 @@ def three_point_bend(
     r_max = float(particles.radii.max())
     w = beta * r_max if pad_width is None else float(pad_width)
     if not (np.isfinite(w) and 0 < w < 0.25 * S):
+        if pad_width is None:  # the default: the user gave beta (or a short span)
+            head = "span" if beta == 1.65 else "beta"  # the one the caller changed
+            raise ValueError(
+                f"{head}: the default pad width beta r_max = {beta!r} x {r_max:g} mm = {w:g} mm "
+                f"is not below S/4 = {0.25 * S:g} mm; expected a longer span, a smaller beta "
+                "or a pad width"
+            )
         raise ValueError(f"pad_width: expected a radius in (0, S/4 = {0.25 * S:g}) mm, got {w!r}")
 
     pts = particles

@@ -162,6 +162,13 @@ def direct_tension(
     width = beta * r_max if grip_width is None else float(grip_width)
     L = particles.box.length
     if not (np.isfinite(width) and 0.0 < width < 0.5 * L):
+        if grip_width is None:  # the default: the user gave beta (or the particles)
+            head = "length" if beta == 1.65 else "beta"  # the one the caller changed
+            raise ValueError(
+                f"{head}: the default grip width beta r_max = {beta!r} x {r_max:g} mm = "
+                f"{width:g} mm is not below L/2 = {0.5 * L:g} mm; expected a longer specimen, "
+                "a smaller beta or a grip width"
+            )
         raise ValueError(
             f"grip_width: expected a width in (0, L/2 = {0.5 * L:g}) mm, got {width!r}"
         )

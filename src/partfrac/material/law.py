@@ -40,6 +40,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from partfrac.validation import MAGNITUDE_TEXT, carried
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -73,6 +75,10 @@ class Matrix:
         Young's modulus of the aggregate particles, MPa (paper: 6 E_m = 180 000 MPa).
     unloading
         ``"parallel"`` (the paper: unloading parallel to the initial tangent) or ``"secant"``.
+
+    Every modulus, strength and energy is of magnitude in [1e-30, 1e30]
+    (:mod:`partfrac.validation`), so that the derived quantities (the softening length
+    ``2 G_f / f_t``, the strut stiffnesses, strengths and energies) are finite normal numbers.
     """
 
     G_f: float = 0.024
@@ -88,6 +94,11 @@ class Matrix:
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
                 raise ValueError(
                     f"{name}: expected a positive finite number in {unit}, got {value!r}"
+                )
+            if not carried(float(value)):
+                raise ValueError(
+                    f"{name}: expected a positive number in {unit} of {MAGNITUDE_TEXT}, "
+                    f"got {value!r}"
                 )
         if self.unloading not in UNLOADING_RULES:
             raise ValueError(
@@ -175,6 +186,16 @@ class StrutLaw:
         P_t = A * material.f_t
         d_p = P_t / S
         d_f_full = np.full_like(S, 2.0 * material.G_f / material.f_t)
+        finite = np.isfinite(S) & (S > 0) & np.isfinite(P_t) & (P_t > 0) & np.isfinite(d_p)
+        if not finite.all():
+            bad = np.flatnonzero(~finite)[:10]
+            raise ValueError(
+                "material: the stiffness or strength of struts "
+                f"{bad.tolist()} is not a finite positive number (S = "
+                f"{S[bad[:3]].tolist()} N/mm, P_t = {P_t[bad[:3]].tolist()} N): the moduli, "
+                "strength, thickness and particle sizes together leave the range of the "
+                "arithmetic"
+            )
         snapback = d_f_full <= d_p
         d_f = np.where(snapback, d_p, d_f_full)
         with np.errstate(divide="ignore"):

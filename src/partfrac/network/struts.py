@@ -10,6 +10,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.geometry.particles import Particles
+from partfrac.validation import MAGNITUDE_TEXT, carried
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -213,14 +214,19 @@ def build_network(
     thickness
         Specimen thickness b in mm (2D cross-sections, Eq. 4a).
     """
-    if not (np.isfinite(beta) and beta > 1.0):
-        raise ValueError(f"beta: expected a number > 1 (influence-zone factor), got {beta!r}")
-    if not (np.isfinite(gamma) and 0.0 < gamma <= 1.0):
+    if not (np.isfinite(beta) and beta > 1.0 and carried(beta)):
         raise ValueError(
-            f"gamma: expected a number in (0, 1] (particle-segment factor), got {gamma!r}"
+            f"beta: expected a number > 1 (influence-zone factor) of {MAGNITUDE_TEXT}, got {beta!r}"
         )
-    if not (np.isfinite(thickness) and thickness > 0.0):
-        raise ValueError(f"thickness: expected a positive thickness in mm, got {thickness!r}")
+    if not (np.isfinite(gamma) and 0.0 < gamma <= 1.0 and carried(gamma)):
+        raise ValueError(
+            f"gamma: expected a number in (0, 1] (particle-segment factor) of {MAGNITUDE_TEXT}, "
+            f"got {gamma!r}"
+        )
+    if not (np.isfinite(thickness) and thickness > 0.0 and carried(thickness)):
+        raise ValueError(
+            f"thickness: expected a positive thickness in mm of {MAGNITUDE_TEXT}, got {thickness!r}"
+        )
     x, r = particles.centres, particles.radii
     if particles.n_particles < 2:
         pairs = np.zeros((0, 2), dtype=np.int64)

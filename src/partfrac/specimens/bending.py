@@ -24,6 +24,7 @@ from partfrac.geometry.gradation import Gradation
 from partfrac.loading.bending import three_point_bend as _three_point_bend
 from partfrac.material.law import Matrix
 from partfrac.specimens.tension import Specimen
+from partfrac.validation import check_seed_argument
 
 #: The paper's matrix property sets for the beams: (G_f N/mm, f_t MPa).
 PROPERTY_SETS: dict[int, tuple[float, float]] = {1: (0.024, 3.0), 2: (0.024, 1.5), 3: (0.24, 3.0)}
@@ -100,6 +101,7 @@ def three_point_bend(
     beta, gamma, thickness
         Influence-zone and particle-segment factors, thickness b (mm).
     """
+    check_seed_argument(seed)
     d = float(depth)
     if not (np.isfinite(d) and d > 0):
         raise ValueError(f"depth: expected a positive beam depth in mm, got {depth!r}")

@@ -19,6 +19,7 @@ from partfrac.geometry import (
 from partfrac.loading.problem import Problem
 from partfrac.loading.tension import direct_tension as _direct_tension
 from partfrac.material.law import Matrix
+from partfrac.validation import check_seed_argument
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,7 @@ def direct_tension(
         If the gradation cannot be packed; for a 3D paper specimen the message says what the
         default uses.
     """
+    check_seed_argument(seed)
     E_a = 6.0 * E_m if E_a is None else E_a
     material = Matrix(G_f=G_f, f_t=f_t, E_m=E_m, E_a=E_a, unloading=unloading)
     packed = particles is None
