@@ -234,6 +234,10 @@ def _key(parse: Callable[[Any], Any], default: Any, doc: str, *, unset: str | No
     return Key(parse, default, doc, optional=unset is not None, unset=unset or "")
 
 
+#: Largest run file read, bytes (1 MiB): a run file is a few hundred bytes of settings; the
+#: bound refuses ``/dev/zero``-like or runaway inputs before they are read into memory.
+MAX_BYTES = 1024 * 1024
+
 COMMAND_NAMES = ("tension", "elastic", "size-effect", "paper", "generate", "bend")
 
 #: The paper's matrix property sets of the notched beams: (G_f N/mm, f_t MPa); the same as
@@ -1027,23 +1031,33 @@ def load_config(
     ``output.dir`` (default ``runs/<file name>``) must stay inside that folder unless ``out``
     overrides it.
 
+    Only a regular file of at most :data:`MAX_BYTES` (1 MiB) is read
+    (:func:`partfrac.io.files.read_bytes`): a FIFO, a device or a larger file is refused at
+    once. A UTF-8 byte order mark is skipped.
+
     Raises
     ------
     ConfigError
-        The file is missing or not UTF-8 TOML, or a key is unknown, of the wrong type or
-        out of range (naming the key, the expected and the received value).
+        The file is missing, not a regular file, too large, or not UTF-8 TOML, or a key is
+        unknown, of the wrong type or out of range (naming the key, the expected and the
+        received value).
     """
+    from partfrac.errors import InputFileError
+    from partfrac.io.files import read_bytes
+
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        raw = read_bytes(p, max_bytes=MAX_BYTES, what="run file")
     except FileNotFoundError:
         raise ConfigError(None, "no such run file", None, str(p)) from None
     except IsADirectoryError:
         raise ConfigError(None, "expected a TOML run file, got a directory", None, str(p)) from None
+    except InputFileError as exc:  # not a regular file, or too large
+        raise ConfigError(None, str(exc).removeprefix(f"{p}: "), None, str(p)) from None
     except OSError as exc:
         raise ConfigError(None, f"cannot be read ({exc.strerror})", None, str(p)) from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte order mark is skipped
     except UnicodeDecodeError as exc:
         raise ConfigError(None, f"expected UTF-8 TOML text ({exc.reason})", None, str(p)) from None
     return loads_config(text, base_dir=p.parent, out=out, source=str(p), name=p.stem)

@@ -192,6 +192,9 @@ _ENSEMBLE_KEYS = (
 )
 _BOOTSTRAP_KEYS = ("n_resamples", "seed")
 _MAX_SEEDS = 1_000_000
+#: Largest ensemble case file read, bytes (1 MiB): a case is a few hundred bytes; the bound
+#: refuses ``/dev/zero``-like or runaway inputs before they are read into memory.
+CASE_MAX_BYTES = 1024 * 1024
 #: Seconds to wait for a Dask scheduler to answer.
 _DASK_CONNECT_TIMEOUT_S = 30.0
 
@@ -229,7 +232,11 @@ class EnsembleCaseError(PartfracError, ValueError):
     ) -> None:
         self.key = key
         self.expected = expected
-        self.received = received if isinstance(received, _Said) else repr(received)
+        if isinstance(received, _Said):
+            self.received = str(received)
+        else:  # a value of a case file: a short excerpt at most
+            text = repr(received)
+            self.received = text if len(text) <= 80 else text[:77] + "..."
         self.source = source
         where = f"{source}: " if source else ""
         tail = f" ({note})" if note else ""
@@ -518,20 +525,41 @@ class EnsembleCase:
 def load_case(path: str | os.PathLike[str]) -> EnsembleCase:
     """Read and check an ensemble case from a TOML file (see the module doc).
 
+    Only a regular file of at most :data:`CASE_MAX_BYTES` (1 MiB) is read
+    (:func:`partfrac.io.files.read_bytes`): a FIFO, a device or a larger file is refused at
+    once. A UTF-8 byte order mark is skipped.
+
     Raises
     ------
     EnsembleCaseError
-        (a ``ValueError``) naming the file and the key: a missing file, malformed TOML, an
-        unknown key, or a value of the wrong kind or out of range.
+        (a ``ValueError``) naming the file and the key: a missing file, one that is not a
+        regular file or too large, malformed TOML, an unknown key, or a value of the wrong
+        kind or out of range.
     """
+    from partfrac.errors import InputFileError
+    from partfrac.io.files import read_bytes
+
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
+        raw = read_bytes(p, max_bytes=CASE_MAX_BYTES, what="ensemble case")
     except FileNotFoundError:
         raise EnsembleCaseError("case", "an existing TOML file", str(p)) from None
+    except InputFileError as exc:  # not a regular file, or too large
+        raise EnsembleCaseError(
+            "case", "a regular TOML file", _Said(str(exc).removeprefix(f"{p}: ")), str(p)
+        ) from None
+    except OSError as exc:
+        raise EnsembleCaseError(
+            "case", "a readable TOML file", _Said(exc.strerror or type(exc).__name__), str(p)
+        ) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8-sig"))  # a byte order mark is skipped
+    except UnicodeDecodeError as exc:
+        raise EnsembleCaseError("case", "UTF-8 TOML text", _Said(exc.reason), str(p)) from None
     except tomllib.TOMLDecodeError as exc:
         raise EnsembleCaseError("case", "valid TOML", _Said(str(exc)), str(p)) from None
+    except RecursionError:
+        raise EnsembleCaseError("case", "valid TOML", _Said("nested too deeply"), str(p)) from None
     return EnsembleCase.from_mapping(data, source=str(p))
 
 

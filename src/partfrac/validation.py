@@ -18,17 +18,17 @@ and the Python API, so that every entry point refuses the same values:
   ``1e±300``, inside the range of a double with no subnormal numbers, whatever the material
   (concrete, rock, ceramics, composites, metals all lie many decades inside).
 
-This module imports nothing of partfrac above :mod:`partfrac.errors`.
+This module imports nothing of partfrac, and numpy only where a Generator is checked, so that
+reading a run file stays light.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from collections.abc import Iterable
 from typing import Any
-
-import numpy as np
 
 __all__ = [
     "MAGNITUDE_MAX",
@@ -64,8 +64,8 @@ _ASCII_INTEGER = re.compile(r"-?[0-9]+", re.ASCII)
 def is_seed(value: Any) -> bool:
     """Whether ``value`` is a seed: an integer (not a bool) in ``[0, 2**64)``."""
     return (
-        isinstance(value, int | np.integer)
-        and not isinstance(value, bool | np.bool_)
+        isinstance(value, numbers.Integral)  # int and numpy's integers, not numpy's bool
+        and not isinstance(value, bool)
         and 0 <= int(value) < SEED_BOUND
     )
 
@@ -147,6 +147,8 @@ def check_seed_argument(seed: Any) -> None:
     ValueError
         ``seed: expected ...``, naming the value received.
     """
+    import numpy as np
+
     if seed is None or isinstance(seed, np.random.Generator) or is_seed(seed):
         return
     raise ValueError(f"seed: expected {SEED_EXPECTED}, a numpy Generator or None, got {seed!r}")

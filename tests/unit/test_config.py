@@ -130,7 +130,7 @@ def test_error_attributes(tmp_path: Path) -> None:
 def test_missing_and_unreadable_files(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="no such run file"):
         load_config(tmp_path / "none.toml")
-    with pytest.raises(ConfigError, match="got a directory"):
+    with pytest.raises(ConfigError, match="the run file is a folder, expected a regular file"):
         load_config(tmp_path)
     bad = tmp_path / "latin1.toml"
     bad.write_bytes(b"# caf\xe9\n")
@@ -190,7 +190,8 @@ def test_dump_round_trips(tmp_path: Path, command: str) -> None:
 def test_dump_writes_values_that_read_back_exactly(tmp_path: Path) -> None:
     text = (
         "[specimen]\nparticles = 'we\"ird\\\\ na\\u00efme.csv'\ndepth = 36.000000000000007\n"
-        "[material]\nG_f = 0.1\nE_a = 1.2345678901234567e29\n[control]\ntol = 1.5e-11\nmax_step = 3e-6\n"
+        "[material]\nG_f = 0.1\nE_a = 1.2345678901234567e29\n"
+        "[control]\ntol = 1.5e-11\nmax_step = 3e-6\n"
     )
     cfg = loads_config(text, base_dir=tmp_path)
     again = loads_config(cfg.to_toml(), base_dir=tmp_path)

@@ -64,7 +64,8 @@ def test_parse_seeds_forms() -> None:
         ("", "seeds: expected at least one seed"),
         (
             "0-x",
-            "seeds: expected an integer in \\[0, 2\\*\\*64\\) in ASCII digits or a range .* got '0-x'",
+            r"seeds: expected an integer in \[0, 2\*\*64\) in ASCII digits or a range .* "
+            "got '0-x'",
         ),
         ("-1", "seeds: expected an integer in \\[0, 2\\*\\*64\\) in ASCII digits or a range"),
         ("9-3", "seeds: expected a range whose end is not below its start, got '9-3'"),

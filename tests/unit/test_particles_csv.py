@@ -49,7 +49,7 @@ def test_round_trip_3d_bit_for_bit(tmp_path: Path) -> None:
 def test_round_trip_awkward_floats(tmp_path: Path) -> None:
     # Values with no short decimal form, tiny and large magnitudes.
     centres = np.array([[0.1 + 0.2, 1.0 / 3.0], [1e3 + 1e-10, 2.0 / 7.0], [5.0, 5.0]])
-    radii = np.array([1e-300, 0.1 + 0.2 - 0.3 + 0.1, np.nextafter(1.0, 2.0)])
+    radii = np.array([np.nextafter(1e-30, 1.0), 0.1 + 0.2 - 0.3 + 0.1, np.nextafter(1.0, 2.0)])
     p = Particles(centres, radii, Box((1e4, 1e4)))
     path = tmp_path / "c.csv"
     write_particles_csv(path, p)
@@ -98,13 +98,13 @@ def test_header_without_rows(tmp_path: Path) -> None:
         read_particles_csv(path)
 
 
-def test_missing_columns_lists_required_and_found(tmp_path: Path) -> None:
+def test_missing_columns_lists_required_not_the_header(tmp_path: Path) -> None:
     path = write(tmp_path, "x,y,radius\n1,1,1\n")
     with pytest.raises(
         ValueError,
         match=(
-            r"p\.csv: missing column\(s\) \['r'\]; required x,y,r \(2D\) or x,y,z,r \(3D\), "
-            r"found \['x', 'y', 'radius'\]"
+            r"p\.csv: the header \(line 1\) has no column\(s\) \['r'\]; required x,y,r "
+            r"\(2D\) or x,y,z,r \(3D\)$"
         ),
     ):
         read_particles_csv(path)
@@ -119,7 +119,7 @@ def test_duplicate_column(tmp_path: Path) -> None:
 def test_non_numeric_cell_names_line_and_column(tmp_path: Path) -> None:
     path = write(tmp_path, "x,y,r\n1,1,0.5\n2,abc,0.5\n")
     with pytest.raises(
-        ValueError, match=r"p\.csv: line 3, column y: expected a number in mm, got 'abc'"
+        ValueError, match=r"p\.csv: line 3, column y: expected a number in mm, got 3 character"
     ):
         read_particles_csv(path)
 
@@ -127,9 +127,7 @@ def test_non_numeric_cell_names_line_and_column(tmp_path: Path) -> None:
 @pytest.mark.parametrize("cell", ["nan", "inf", "-Infinity"])
 def test_non_finite_cell(tmp_path: Path, cell: str) -> None:
     path = write(tmp_path, f"x,y,r\n1,1,0.5\n2,2,0.5\n4,{cell},0.5\n")
-    with pytest.raises(
-        ValueError, match=rf"line 4, column y: expected a finite number in mm, got '{cell}'"
-    ):
+    with pytest.raises(ValueError, match=r"line 4, column y: expected a finite number in mm"):
         read_particles_csv(path)
 
 
@@ -165,7 +163,7 @@ def test_below_origin_when_box_inferred(tmp_path: Path) -> None:
 
 def test_dimension_mismatch_with_box(tmp_path: Path) -> None:
     path = write(tmp_path, "x,y,z,r\n5,5,5,1\n")
-    with pytest.raises(ValueError, match=r"expected a 2D file for the 2D box .* got 3D columns"):
+    with pytest.raises(ValueError, match=r"expected a 2D file for the 2D box .* got a 3D header"):
         read_particles_csv(path, Box((10.0, 10.0)))
     path2 = write(tmp_path, "x,y,r\n5,5,1\n", name="q.csv")
     with pytest.raises(ValueError, match=r"q\.csv: expected a 3D file for the 3D box"):
@@ -182,5 +180,5 @@ def test_many_bad_rows_are_counted(tmp_path: Path) -> None:
 
 
 def test_directory_is_not_a_file(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match=r"expected a particle CSV file, got a directory"):
+    with pytest.raises(ValueError, match=r"the particle file is a folder, expected a regular file"):
         read_particles_csv(tmp_path)

@@ -113,7 +113,7 @@ def test_read_size_table(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("d,sigma\n36,1.0\n", "missing column 'sigma_N'"),
+        ("d,sigma\n36,1.0\n", "has no column 'sigma_N'"),
         ("d,sigma_N\n36,1.0\n72,abc\n", r"line 3, column 'sigma_N': expected a number"),
         ("d,sigma_N\n36,1.0\n-72,0.9\n", r"line 3, column 'd': expected a positive"),
         ("d,sigma_N\n36\n", "line 2 has no value in column 'sigma_N'"),
