@@ -160,6 +160,46 @@ def _specimen(task: BeamTask) -> Any:
     )
 
 
+def check_beams(
+    depths: Sequence[float],
+    seed: int,
+    *,
+    props: int | None = 1,
+    specimen_kwargs: Mapping[str, Any] | None = None,
+    span_to_depth: float = PAPER_SPAN_TO_DEPTH,
+    notch_ratio: float = PAPER_NOTCH_RATIO,
+) -> None:
+    """Build the shallowest beam of a study (depth ``min(depths)`` mm, packed with ``seed``),
+    so that a depth or a ratio too small for the particles is refused before the runs.
+
+    Raises
+    ------
+    ValueError
+        ``sizes: the beam of depth ... mm cannot be built: ...`` (what the builder said;
+        ``span_to_depth:`` or ``notch_ratio:`` where the span or the notch is at fault).
+    """
+    d = float(min(depths))
+    task = BeamTask(
+        depth=d,
+        seed=seed,
+        props=props,
+        out_dir="",
+        specimen_kwargs=dict(specimen_kwargs or {}),
+        span_to_depth=span_to_depth,
+        notch_ratio=notch_ratio,
+    )
+    try:
+        _specimen(task)
+    except ValueError as exc:
+        head, sep, rest = str(exc).partition(": ")
+        key = {"depth": "sizes", "span": "span_to_depth", "notch_depth": "notch_ratio"}
+        name = key.get(head, "sizes") if sep else "sizes"
+        what = rest if sep and head in key else str(exc)
+        raise ValueError(
+            f"{name}: the beam of depth {d:g} mm (span {span_to_depth:g} d) cannot be built: {what}"
+        ) from None
+
+
 def run_beam(task: BeamTask) -> dict[str, Any]:
     """Build, run and write one beam; returns its record (also ``record.json`` of its
     folder): depth (mm), seed, ``peak_load`` (N), ``sigma_N`` (MPa), ``u_at_peak`` and

@@ -859,7 +859,7 @@ def _particles_of(cfg: RunConfig) -> Any:
     """The particles of ``[specimen]`` (file or packed gradation), or None for a paper one."""
     import numpy as np
 
-    from partfrac.geometry import Box, Gradation, pack_random
+    from partfrac.geometry import Box, Gradation, PackingError, pack_random
     from partfrac.io.particles_csv import read_particles_csv
 
     s = cfg["specimen"]
@@ -882,7 +882,20 @@ def _particles_of(cfg: RunConfig) -> Any:
             gradation = Gradation.from_fractions(s["diameters"], s["fractions"], box)
         else:
             gradation = Gradation(np.asarray(s["diameters"]), np.asarray(s["counts"]))
-        return pack_random(box, gradation, np.random.default_rng(s["seed"]))
+        size = f"{length:g} x {depth:g} mm specimen"
+        try:
+            packed = pack_random(box, gradation, np.random.default_rng(s["seed"]))
+        except PackingError as exc:
+            raise _input_error(
+                cfg, "specimen.diameters", f"a gradation that fits the {size}, got: {exc}"
+            ) from None
+        if packed.n_particles < 2:
+            raise _input_error(
+                cfg,
+                "specimen.diameters",
+                f"a gradation giving at least 2 particles in the {size}, got {packed.n_particles}",
+            )
+        return packed
     return None
 
 
@@ -1196,12 +1209,15 @@ def _elastic_config(cfg: RunConfig, *, quiet: bool) -> Job:
                 **_material(cfg),
             )
         except ValueError as exc:  # too few nodes for the regression on this specimen
-            what = s["name"] if particles is None else "these particles"
+            if particles is None:
+                key, what = "specimen.name", f"{s['name']} (seed {s['seed']})"
+            else:
+                key, what = "specimen.particles", "these particles"
             raise _input_error(
                 cfg,
-                "specimen.name",
-                f"the paper's elastic regression cannot be made on {what} (seed {s['seed']}): "
-                f"{exc}; use a larger specimen (2A, 3A)",
+                key,
+                f"the paper's elastic regression cannot be made on {what}: {exc}; use a "
+                "larger specimen (2A, 3A)",
             ) from None
         if not quiet:
             eps_z = f", eps_z = {summary['eps_z']:.6g}" if "eps_z" in summary else ""
@@ -1511,6 +1527,20 @@ def _bend_size_effect_config(
     Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
     workers = 1 if engine is None else int(engine["workers"])  # never a scheduler (checked)
     f_u = m["f_t"] if se["f_u"] is None else se["f_u"]
+    from partfrac.bend_studies import check_beams
+
+    try:  # the shallowest beam, before any run: a depth too small for its particles
+        check_beams(
+            se["sizes"],
+            se["seeds"][0],
+            props=se["props"],
+            specimen_kwargs=dict(m),
+            span_to_depth=se["span_to_depth"],
+            notch_ratio=se["notch_ratio"],
+        )
+    except ValueError as exc:
+        head, _, rest = str(exc).partition(": ")
+        raise _input_error(cfg, f"size_effect.{head}", rest) from None
 
     def job() -> int:
         from partfrac.bend_studies import bend_size_effect

@@ -217,6 +217,11 @@ def three_point_bend(
             f"notch_depth: expected a depth in [0, d = {d:g}) mm (shallower than the beam), "
             f"got {notch_depth!r}"
         )
+    if particles.n_particles < 2:
+        raise ValueError(
+            f"particles: expected at least 2 particles in the beam (a strut joins two), got "
+            f"{particles.n_particles}"
+        )
     r_max = float(particles.radii.max())
     w = beta * r_max if pad_width is None else float(pad_width)
     if not (np.isfinite(w) and 0 < w < 0.25 * S):
@@ -279,6 +284,12 @@ def three_point_bend(
         members = _pad_members(net.particles.centres, pads, radii)
         empty = [p.name for p, m in zip(pads, members, strict=True) if m.size == 0]
         if empty:
+            if pad_width is None:  # the default width: the particles are what was given
+                raise ValueError(
+                    f"particles: expected particles joined to the others within the default "
+                    f"pad width beta r_max = {w:g} mm of the {empty[0]}, got none; give a "
+                    "wider pad width or particles reaching the load and support points"
+                )
             raise ValueError(
                 f"pad_width: no connected node lies within {w:g} mm of the {empty[0]}; "
                 "widen the pads"

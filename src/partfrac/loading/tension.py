@@ -158,6 +158,11 @@ def direct_tension(
         through snapbacks as long as the crack forms between the two planes). Default: none.
     """
     material = Matrix() if material is None else material
+    if particles.n_particles < 2:
+        raise ValueError(
+            f"particles: expected at least 2 particles (a strut joins two), got "
+            f"{particles.n_particles}"
+        )
     r_max = float(particles.radii.max())
     width = beta * r_max if grip_width is None else float(grip_width)
     L = particles.box.length
@@ -186,9 +191,16 @@ def direct_tension(
         net = net.subset_nodes(keep)
         left, right = _grip_sets(net, width)
         if not left.any() or not right.any():
+            end = "x = 0" if not left.any() else "x = L"
+            if grip_width is None:  # the default width: the particles are what was given
+                raise ValueError(
+                    f"particles: expected particles joined to the others within the default "
+                    f"grip width beta r_max = {width:g} mm of both ends, got none at {end}; "
+                    "give a wider grip width or particles reaching the ends"
+                )
             raise ValueError(
-                f"grip_width: no connected particle lies within {width:g} mm of "
-                f"{'x = 0' if not left.any() else 'x = L'}; widen the grips"
+                f"grip_width: no connected particle lies within {width:g} mm of {end}; "
+                "widen the grips"
             )
         pins = _pins(net, left, right)
         law = StrutLaw.from_segments(net.L_i, net.L_j, net.L_m, net.area, material)

@@ -21,6 +21,7 @@ import numpy as np
 
 from partfrac.geometry import Box, Particles, pack_random, paper_box, paper_gradation
 from partfrac.geometry.gradation import Gradation
+from partfrac.geometry.packing import PackingError
 from partfrac.loading.bending import three_point_bend as _three_point_bend
 from partfrac.material.law import Matrix
 from partfrac.specimens.tension import Specimen
@@ -132,7 +133,23 @@ def three_point_bend(
         # (truss modulus 40.6 instead of 29.4 GPa) and about 50 % stronger at d = 144
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         box = Box(np.array([L, d]))
-        particles = pack_random(box, beam_gradation(box), rng)
+        try:
+            particles = pack_random(box, beam_gradation(box), rng)
+        except PackingError as exc:
+            head = "depth" if span is None and overhang is None else "span"
+            raise ValueError(
+                f"{head}: expected a beam its particles fit in, got {L:g} x {d:g} mm "
+                f"(S + 2 overhang x d), where {exc}"
+            ) from None
+        if particles.n_particles < 2:
+            raise ValueError(
+                f"depth: expected a beam deep enough for at least 2 particles of the "
+                f"gradation, got d = {d:g} mm ({L:g} x {d:g} mm holds "
+                f"{particles.n_particles}; the paper's beams are 36, 72 and 144 mm deep)"
+            )
+        packed = True
+    else:
+        packed = False
     if particles.box.depth != d:
         raise ValueError(
             f"particles: expected a box of depth {d:g} mm, got {particles.box.depth:g} mm"
@@ -141,19 +158,27 @@ def three_point_bend(
         # the particles lying wholly inside the random region (the rest becomes truss)
         c, r = particles.centres, particles.radii
         inside = (c[:, 0] - r >= x1) & (c[:, 0] + r <= x1 + width)
+        if np.count_nonzero(inside) < 2:
+            raise ValueError(
+                f"region_width: expected a random region holding at least 2 particles, got "
+                f"{width:g} mm holding {np.count_nonzero(inside)}"
+            )
         particles = Particles(c[inside], r[inside], Box(np.array([L, d])))
-    problem = _three_point_bend(
-        particles,
-        material,
-        span=S,
-        notch_depth=notch_depth,
-        pad_width=pad_width,
-        region=(x1, x1 + width) if use_hybrid else None,
-        truss_spacing=truss_spacing,
-        beta=beta,
-        gamma=gamma,
-        thickness=thickness,
-    )
+    try:
+        problem = _three_point_bend(
+            particles,
+            material,
+            span=S,
+            notch_depth=notch_depth,
+            pad_width=pad_width,
+            region=(x1, x1 + width) if use_hybrid else None,
+            truss_spacing=truss_spacing,
+            beta=beta,
+            gamma=gamma,
+            thickness=thickness,
+        )
+    except ValueError as exc:
+        raise _named(exc, span=span, packed=packed, depth=d) from None
     desc = problem.description
     name = f"TPB-{d:g}" + (f"-P{props}" if props is not None else "")
     params: dict[str, Any] = {
@@ -183,3 +208,16 @@ def three_point_bend(
         "truss_modulus": desc["truss_modulus"],
     }
     return Specimen(name=name, particles=particles, problem=problem, parameters=params)
+
+
+def _named(exc: ValueError, *, span: Any, packed: bool, depth: float) -> ValueError:
+    """``exc`` of the beam builder, its head naming the argument the caller gave: for a
+    packed beam the span, the pad width and the particles all follow from the depth."""
+    head, sep, rest = str(exc).partition(": ")
+    if not (sep and packed):
+        return exc
+    if head == "span" and span is None and rest.startswith("the default pad width"):
+        return ValueError(f"depth: {rest} (the default span is 8 d / 3 = {8 * depth / 3:g} mm)")
+    if head == "particles":
+        return ValueError(f"depth: {rest} (d = {depth:g} mm is too shallow for its particles)")
+    return exc
