@@ -18,6 +18,7 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "partfrac"
 
 RANK = {
     "errors": -1,  # the error base classes: anyone may import them
+    "validation": -1,  # the range of single input values (imports nothing of partfrac)
     "geometry": 0,
     "network": 1,
     "material": 2,

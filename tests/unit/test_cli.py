@@ -161,7 +161,7 @@ def bad_csv(tmp_path: Path) -> Path:
     ("argv", "match"),
     [
         (["tension", "--particles", "{tmp}/missing.csv"], "missing.csv: particle file not found"),
-        (["tension", "--particles", "{bad}"], r"missing column\(s\) \['r'\]"),
+        (["tension", "--particles", "{bad}"], r"has no column\(s\) \['r'\]"),
         (
             ["tension", "--stop-fraction", "1.5"],
             r"--stop-fraction: expected a fraction in \(0, 1\)",

@@ -126,7 +126,7 @@ def test_size_effect_fits_a_table(tmp_path: Path, capsys: pytest.CaptureFixture[
         (["size-effect", "--Gf", "0"], r"--Gf: expected a positive finite number in N/mm"),
         (["size-effect", "--stop-fraction", "0"], r"--stop-fraction: expected a fraction"),
         (["size-effect", "--table", "{tmp}/none.csv"], r"no such file"),
-        (["size-effect", "--table", "{bad}"], r"missing column 'sigma_N'"),
+        (["size-effect", "--table", "{bad}"], r"has no column 'sigma_N'"),
         (["size-effect", "--table", "{flat}"], r"slope A = 0 is not positive"),
         (["size-effect", "--table", "{flat}", "--sizes", "1A"], r"--table: .*no --sizes"),
         (["size-effect", "--d-a", "-3", "--table", "{flat}"], r"--d-a: expected a positive"),
