@@ -113,6 +113,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from partfrac.errors import PartfracError
+from partfrac.validation import MAGNITUDE_TEXT, carried
 
 if TYPE_CHECKING:
     from partfrac.analysis.size_effect import SizeEffectFit
@@ -282,13 +283,23 @@ def _check_props(j: int, given: Any, source: str | None) -> dict[str, Any]:
                 raise EnsembleCaseError(f"{key}.unloading", "'parallel' or 'secant'", v, source)
         elif v is None and props[k] is None:
             pass
-        elif not (_is_number(v) and math.isfinite(v) and v > 0):
+        elif not (_is_number(v) and math.isfinite(v) and v > 0 and carried(float(v))):
             raise EnsembleCaseError(
-                f"{key}.{k}", f"a positive finite number in {_PROPS_DOC[k]}", v, source
+                f"{key}.{k}",
+                f"a positive finite number in {_PROPS_DOC[k]}, of {MAGNITUDE_TEXT}",
+                v,
+                source,
             )
         else:
             v = float(v)
         props[k] = v
+    if given.get("E_a") is None and not carried(6.0 * props["E_m"]):
+        raise EnsembleCaseError(
+            f"{key}.E_m",
+            f"a modulus whose default E_a = 6 E_m is of {MAGNITUDE_TEXT} (or give E_a)",
+            props["E_m"],
+            source,
+        )
     return props
 
 
@@ -320,8 +331,10 @@ def _check_control(given: Any, source: str | None) -> dict[str, Any]:
                 raise EnsembleCaseError(f"ensemble.control.{k}", "a positive integer", v, source)
         elif v is None and control[k] is None:
             pass
-        elif not (_is_number(v) and math.isfinite(v)):
-            raise EnsembleCaseError(f"ensemble.control.{k}", "a finite number", v, source)
+        elif not (_is_number(v) and math.isfinite(v) and carried(float(v))):
+            raise EnsembleCaseError(
+                f"ensemble.control.{k}", f"a finite number of {MAGNITUDE_TEXT}", v, source
+            )
         else:
             v = float(v)
         control[k] = v

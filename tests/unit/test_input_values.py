@@ -298,3 +298,30 @@ def test_extreme_bounds_are_inclusive() -> None:
     cfg = config_from_dict({"material": {"G_f": 1e-30, "f_t": 1e30, "E_m": 1e30, "E_a": 1e30}})
     assert cfg["material"]["f_t"] == 1e30
     assert np.isfinite(Matrix(G_f=1e-30, f_t=1e30, E_m=1e30, E_a=1e30).eps_p)
+
+
+def test_largest_seed_runs_and_writes_every_file(tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    assert main(["tension", "--seed", str(2**64 - 1), "--out", str(out), "--quiet"]) == 0
+    for name in ("history.h5", "curve.csv", "summary.json", "curve.png", "cracks.png"):
+        assert (out / name).is_file(), name
+    assert any((out / "vtk").iterdir())
+
+
+@pytest.mark.parametrize(
+    ("props", "key"),
+    [
+        ("{G_f = 1e308}", "props[0].G_f"),
+        ("{f_t = 1e-320}", "props[0].f_t"),
+        ("{E_m = 1e30}", "props[0].E_m"),  # the default E_a = 6 E_m is beyond the bound
+        ("{thickness = 5e-324}", "props[0].thickness"),
+    ],
+)
+def test_ensemble_extreme_props(
+    tmp_path: Path, props: str, key: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = tmp_path / "case.toml"
+    case.write_text(CASE + f"props = [{props}]\n")
+    argv = ["ensemble", str(case), "--seeds", "0", "--out", str(tmp_path / "ens")]
+    _bad(argv, capsys, f"ensemble.{key}:", "magnitude in [1e-30, 1e30]")
+    assert not (tmp_path / "ens").exists()
