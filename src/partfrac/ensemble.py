@@ -283,7 +283,11 @@ def _check_props(j: int, given: Any, source: str | None) -> dict[str, Any]:
                 raise EnsembleCaseError(f"{key}.unloading", "'parallel' or 'secant'", v, source)
         elif v is None and props[k] is None:
             pass
-        elif not (_is_number(v) and math.isfinite(v) and v > 0 and carried(float(v))):
+        elif not (_is_number(v) and math.isfinite(v) and v > 0):
+            raise EnsembleCaseError(
+                f"{key}.{k}", f"a positive finite number in {_PROPS_DOC[k]}", v, source
+            )
+        elif not carried(float(v)):
             raise EnsembleCaseError(
                 f"{key}.{k}",
                 f"a positive finite number in {_PROPS_DOC[k]}, of {MAGNITUDE_TEXT}",
@@ -331,7 +335,9 @@ def _check_control(given: Any, source: str | None) -> dict[str, Any]:
                 raise EnsembleCaseError(f"ensemble.control.{k}", "a positive integer", v, source)
         elif v is None and control[k] is None:
             pass
-        elif not (_is_number(v) and math.isfinite(v) and carried(float(v))):
+        elif not (_is_number(v) and math.isfinite(v)):
+            raise EnsembleCaseError(f"ensemble.control.{k}", "a finite number", v, source)
+        elif not carried(float(v)):
             raise EnsembleCaseError(
                 f"ensemble.control.{k}", f"a finite number of {MAGNITUDE_TEXT}", v, source
             )
