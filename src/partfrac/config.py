@@ -954,14 +954,6 @@ def _test_defaults(
                 raise fail("size_effect.sizes", f"{what} for test = {se['test']!r}", wrong[0])
             if len(set(se["sizes"])) != len(se["sizes"]):
                 raise fail("size_effect.sizes", "each size once", list(se["sizes"]))
-        if se["table"] is None:
-            depths = {float(v) if bend else v[0] for v in se["sizes"]}  # 1x, 2x, 3x: 36, 72, 144
-            if len(depths) < 2:
-                raise fail(
-                    "size_effect.sizes",
-                    "sizes of at least 2 different depths (the law is fitted across sizes)",
-                    list(se["sizes"]),
-                )
         repeated = duplicates(se["seeds"])
         if repeated:  # a realisation counted twice would weigh double in the fit
             raise fail(

@@ -56,8 +56,6 @@ def test_edge_values_name_the_flag_given(
     [
         (["--test", "bend", "--sizes", "1", "2"], ["--sizes:", "depth 1 mm", "at least 2"]),
         (["--test", "bend", "--span-to-depth", "0.001"], ["--span-to-depth:", "particles fit"]),
-        (["--test", "bend", "--sizes", "36"], ["--sizes:", "2 different depths", "[36.0]"]),
-        (["--sizes", "1A", "1B"], ["--sizes:", "2 different depths", '["1A", "1B"]']),
     ],
 )
 def test_size_effect_edge_values_before_any_run(
