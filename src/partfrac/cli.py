@@ -878,14 +878,10 @@ def _particles_of(cfg: RunConfig) -> Any:
     if s["diameters"] is not None:
         n = 2 if dim is None else dim
         box = Box(np.array([length] + [depth] * (n - 1), dtype=np.float64))
-        try:
-            if s["fractions"] is not None:
-                gradation = Gradation.from_fractions(s["diameters"], s["fractions"], box)
-            else:
-                gradation = Gradation(np.asarray(s["diameters"]), np.asarray(s["counts"]))
-        except ValueError as exc:  # "fractions: ..." or "counts: ..."
-            head, _, rest = str(exc).partition(": ")
-            raise _input_error(cfg, f"specimen.{head}", rest) from None
+        if s["fractions"] is not None:
+            gradation = Gradation.from_fractions(s["diameters"], s["fractions"], box)
+        else:
+            gradation = Gradation(np.asarray(s["diameters"]), np.asarray(s["counts"]))
         size = f"{length:g} x {depth:g} mm specimen"
         try:
             packed = pack_random(box, gradation, np.random.default_rng(s["seed"]))

@@ -39,8 +39,6 @@ def _csv(tmp_path: Path, rows: str) -> Path:
         (["bend", "--beta", "20"], ["--beta:", "default pad width", "120 mm"]),
         (["tension", "--beta", "20"], ["--beta:", "default grip width", "120 mm"]),
         (["tension", "--Em", "1e308"], ["--Em:", "1e+308"]),
-        (["bend", "--depth", "1e4"], ["--depth:", "at most 10000000 particles", "1.13e+07"]),
-        (["bend", "--depth", "1e30"], ["--depth:", "at most 10000000 particles", "1e+30"]),
     ],
 )
 def test_edge_values_name_the_flag_given(
@@ -113,19 +111,3 @@ def test_run_file_gradation_that_packs_nothing(
     )
     _bad(["run", str(case)], capsys, "g.toml", *words)
     assert not (tmp_path / "runs").exists()
-
-
-def test_run_file_gradation_of_too_many_particles(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    case = tmp_path / "g.toml"
-    case.write_text(
-        '[run]\ncommand = "tension"\n[specimen]\ndiameters = [8.0]\nfractions = [0.3]\n'
-        "depth = 1e12\nlength = 1e12\n"
-    )
-    _bad(["run", str(case)], capsys, "g.toml: specimen.fractions:", "at most 10000000")
-    case.write_text(
-        '[run]\ncommand = "tension"\n[specimen]\ndiameters = [8.0]\ncounts = [20000000]\n'
-        "depth = 36.0\nlength = 96.0\n"
-    )
-    _bad(["run", str(case)], capsys, "g.toml: specimen.counts:", "at most 10000000")

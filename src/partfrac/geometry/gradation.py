@@ -17,7 +17,6 @@ from numpy.typing import ArrayLike, NDArray
 from partfrac.geometry.particles import Box
 
 __all__ = [
-    "MAX_PARTICLES",
     "PAPER_3D_FRACTION_SCALE",
     "PAPER_DIAMETERS",
     "PAPER_SPECIMENS",
@@ -77,11 +76,6 @@ def _particle_measure(diameters: NDArray[np.float64], dim: int) -> NDArray[np.fl
     return np.pi * diameters**3 / 6.0
 
 
-#: Most particles a gradation may hold (10 million): the packing's and the network's arrays
-#: then stay within a few GB. The largest paper specimen, 3D 3A, has 185 666.
-MAX_PARTICLES = 10_000_000
-
-
 @dataclass(frozen=True)
 class Gradation:
     """Size classes of the aggregate, largest first.
@@ -118,10 +112,6 @@ class Gradation:
             raise ValueError(
                 f"diameters: expected distinct diameters, got {np.unique(d[dup]).tolist()} mm "
                 "more than once"
-            )
-        if int(c.sum()) > MAX_PARTICLES:
-            raise ValueError(
-                f"counts: expected at most {MAX_PARTICLES} particles in all, got {int(c.sum())}"
             )
         d.setflags(write=False)
         c.setflags(write=False)
@@ -169,12 +159,6 @@ class Gradation:
         if total >= 1:
             raise ValueError(f"fractions: expected a sum below 1, got {total:.6g}")
         exact = f * box.volume / _particle_measure(d, box.dim)
-        if not float(exact.sum()) <= MAX_PARTICLES:  # also refuses an overflow to inf
-            raise ValueError(
-                f"fractions: expected a box and fractions giving at most {MAX_PARTICLES} "
-                f"particles, got {float(exact.sum()):.3g} in the "
-                f"{' x '.join(f'{v:g}' for v in box.lengths)} mm box"
-            )
         return cls(d, np.floor(exact + 0.5).astype(np.int64))
 
     @property

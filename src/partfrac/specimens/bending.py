@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from partfrac.geometry import Box, Particles, pack_random, paper_box, paper_gradation
-from partfrac.geometry.gradation import MAX_PARTICLES, Gradation
+from partfrac.geometry.gradation import Gradation
 from partfrac.geometry.packing import PackingError
 from partfrac.loading.bending import three_point_bend as _three_point_bend
 from partfrac.material.law import Matrix
@@ -134,14 +134,7 @@ def three_point_bend(
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         box = Box(np.array([L, d]))
         try:
-            gradation = beam_gradation(box)
-        except ValueError as exc:  # e.g. more particles than partfrac packs
-            raise ValueError(
-                f"depth: expected a beam of at most {MAX_PARTICLES} particles, got d = {d:g} mm "
-                f"({str(exc).rpartition('got ')[2]})"
-            ) from None
-        try:
-            particles = pack_random(box, gradation, rng)
+            particles = pack_random(box, beam_gradation(box), rng)
         except PackingError as exc:
             head = "depth" if span is None and overhang is None else "span"
             raise ValueError(
