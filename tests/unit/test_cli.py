@@ -161,7 +161,7 @@ def bad_csv(tmp_path: Path) -> Path:
     ("argv", "match"),
     [
         (["tension", "--particles", "{tmp}/missing.csv"], "missing.csv: particle file not found"),
-        (["tension", "--particles", "{bad}"], r"missing column\(s\) \['r'\]"),
+        (["tension", "--particles", "{bad}"], r"has no column\(s\) \['r'\]"),
         (
             ["tension", "--stop-fraction", "1.5"],
             r"--stop-fraction: expected a fraction in \(0, 1\)",
@@ -169,8 +169,8 @@ def bad_csv(tmp_path: Path) -> Path:
         (["tension", "--Gf", "-1"], "--Gf: expected a positive finite number in N/mm, got -1.0"),
         (["tension", "--specimen", "4A"], "--specimen: expected one of 1A"),
         (["tension", "--out", "{file}"], "--out: expected a directory .* existing file"),
-        (["tension", "--Gf", "abc"], "argument --Gf: invalid float value: 'abc'"),
-        (["tension", "--seed", "-1"], "argument --seed: expected a non-negative integer"),
+        (["tension", "--Gf", "abc"], "argument --Gf: expected a number, got 'abc'"),
+        (["tension", "--seed", "-1"], r"argument --seed: expected an integer in \[0, 2\*\*64\)"),
         (["tension", "--depth", "30"], "--depth/--length: only with --particles"),
         (["generate", "--specimen", "4A", "--out", "{tmp}/p.csv"], "--specimen: expected one of"),
         (["generate", "--out", "{tmp}"], "--out: expected a CSV file name"),
