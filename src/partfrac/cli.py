@@ -829,11 +829,11 @@ def _config(args: argparse.Namespace, data: dict[str, Any]) -> RunConfig:
 def _size_checked(cfg: RunConfig) -> RunConfig:
     """``cfg``, refused (bad input) if a run of it would need more memory than it may take
     (:mod:`partfrac.run_size`); counted before anything is packed."""
-    from partfrac.run_size import RunSizeError, check_config
+    from partfrac.run_size import RunCountError, RunSizeError, check_config
 
     try:
         check_config(cfg)
-    except RunSizeError as exc:
+    except (RunSizeError, RunCountError) as exc:
         raise _input_error(cfg, exc.key, exc.detail) from None
     return cfg
 

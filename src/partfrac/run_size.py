@@ -14,16 +14,36 @@ from __future__ import annotations
 
 import os
 import stat
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from partfrac.errors import PartfracError
 from partfrac.geometry.work_estimate import SizeError, WorkEstimate, check_work, estimate_work
 
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
 
-__all__ = ["RunSizeError", "check_config", "estimates"]
+__all__ = ["RunCountError", "RunSizeError", "check_config", "estimates"]
+
+
+class RunCountError(PartfracError, ValueError):
+    """A run configuration whose particles cannot even be counted (e.g. a specimen so large
+    that a class count overflows); ``key`` is the setting that sizes it."""
+
+    def __init__(self, key: str, detail: str) -> None:
+        super().__init__(f"{key}: {detail}")
+        self.key = key
+        self.detail = detail
+
+
+def _counted(key: str, count: Callable[[], WorkEstimate]) -> WorkEstimate:
+    """``count()``, its ``ValueError`` reported as a :class:`RunCountError` of ``key``."""
+    try:
+        return count()
+    except ValueError as exc:
+        raise RunCountError(key, " ".join(str(exc).split())) from None
 
 
 class RunSizeError(SizeError):
@@ -118,7 +138,7 @@ def estimates(cfg: RunConfig) -> Iterator[tuple[str, WorkEstimate]]:
             ),
             "beam.depth",
         )
-        yield key, _beam(b["depth"], b, n_file)
+        yield key, _counted(key, partial(_beam, b["depth"], b, n_file))
     elif command == "size-effect":
         se = cfg["size_effect"]
         if se.get("table") is not None:
@@ -127,7 +147,7 @@ def estimates(cfg: RunConfig) -> Iterator[tuple[str, WorkEstimate]]:
             for depth in se["sizes"] or (36.0, 72.0, 144.0):
                 d = float(depth)
                 beam = {"span": se["span_to_depth"] * d}
-                yield "size_effect.sizes", _beam(d, beam)
+                yield "size_effect.sizes", _counted("size_effect.sizes", partial(_beam, d, beam))
         else:
             from partfrac.geometry import paper_gradation
 

@@ -232,3 +232,24 @@ def test_particle_files_are_counted(tmp_path: Path) -> None:
     cfg = _cfg({"run": {"command": "tension"}, "specimen": {"particles": str(fifo)}})
     (est,) = check_config(cfg, available=24 * GB)  # type: ignore[arg-type]
     assert est.n_packed == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "flag"),
+    [
+        (["bend", "--depth", "1e30"], "--depth"),
+        (["size-effect", "--test", "bend", "--sizes", "1e30"], "--sizes"),
+    ],
+)
+def test_a_beam_too_large_to_count_names_its_flag(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], flag: str
+) -> None:
+    # 1e30 mm overflows the class counts of the gradation (int64) before any estimate: the
+    # refusal must still be one line naming the flag typed, not a count of -2**63
+    from partfrac.cli import main
+
+    assert main([*args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"partfrac: error: {flag}: "), err
+    assert "-9223372036854775808" not in err[0] and "more than" in err[0]
+    assert not (tmp_path / "o").exists()

@@ -76,6 +76,11 @@ def _particle_measure(diameters: NDArray[np.float64], dim: int) -> NDArray[np.fl
     return np.pi * diameters**3 / 6.0
 
 
+#: Largest count of one class that :meth:`Gradation.from_fractions` computes (far beyond any
+#: specimen that fits in memory, well inside int64).
+MAX_COUNT = 2.0**53
+
+
 @dataclass(frozen=True)
 class Gradation:
     """Size classes of the aggregate, largest first.
@@ -159,6 +164,14 @@ class Gradation:
         if total >= 1:
             raise ValueError(f"fractions: expected a sum below 1, got {total:.6g}")
         exact = f * box.volume / _particle_measure(d, box.dim)
+        huge = np.flatnonzero(~(exact < MAX_COUNT))
+        if huge.size:
+            raise ValueError(
+                f"box: the {'area' if box.dim == 2 else 'volume'} of {box.volume:.3g} "
+                f"mm{'²' if box.dim == 2 else '³'} would hold about {exact[huge[0]]:.3g} "
+                f"particles of diameter {d[huge[0]]:g} mm, more than the {MAX_COUNT:.3g} a "
+                "gradation can count"
+            )
         return cls(d, np.floor(exact + 0.5).astype(np.int64))
 
     @property
