@@ -18,8 +18,8 @@ changing anything:
 
 While the job runs, :meth:`RunDirectory.hold` (or :meth:`RunDirectory.guarded`):
 
-1. takes the lock ``partfrac.lock`` (host, pid, command, start time; an advisory
-   :func:`fcntl.flock` held for the whole run makes taking it atomic). A lock of a live run,
+1. takes the lock ``partfrac.lock`` (:mod:`partfrac.run_lock`: host, pid, command, start
+   time; an advisory :func:`fcntl.flock` held for the whole run makes taking it atomic). A lock of a live run,
    or of a run on another host, is refused with one line naming its holder; the lock of a
    dead run on this host (its pid gone) is taken over;
 2. checks again, now that no other partfrac run can change the directory;
@@ -45,13 +45,10 @@ Only regular files and folders inside the directory are ever moved, replaced or 
 from __future__ import annotations
 
 import contextlib
-import datetime
-import errno as errno_codes
 import hashlib
 import json
 import os
 import re
-import socket
 import stat
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -60,6 +57,13 @@ from typing import TYPE_CHECKING, Any
 
 from partfrac.errors import OutputPathError, OutputWriteError, PartfracError
 from partfrac.io.files import TEMP_MARK, check_replaceable, describe_mode, inside, write_error
+from partfrac.run_lock import (
+    LOCK_FILE,
+    DirectoryLock,
+    RunDirectoryLockedError,
+    now_utc,
+    read_small_json,
+)
 
 __all__ = [
     "KNOWN_OUTPUTS",
@@ -78,8 +82,6 @@ __all__ = [
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
 
-#: The lock of a run directory, held while a run writes it.
-LOCK_FILE = "partfrac.lock"
 #: The description of the run whose files the directory holds (fingerprint, files).
 MANIFEST_FILE = "run.json"
 #: Where the files of earlier runs go, one numbered folder each.
@@ -112,13 +114,6 @@ _TEMP_NAME = re.compile(
     r"\..+\.[0-9a-f]{12}" + re.escape(TEMP_MARK) + r"(\.[A-Za-z0-9_]+)?",
 )
 
-#: Largest lock or manifest file read back, bytes.
-_MAX_META_BYTES = 1 << 20
-
-
-class RunDirectoryLockedError(PartfracError, RuntimeError):
-    """The run directory is locked by another run (exit code 2)."""
-
 
 def is_temporary(name: str) -> bool:
     """Whether ``name`` is that of a temporary file partfrac writes before renaming it
@@ -150,43 +145,6 @@ def fingerprint(config: Mapping[str, Mapping[str, Any]], particles: Any = None) 
             h.update(str(a.shape).encode())
             h.update(a.tobytes())
     return h.hexdigest()
-
-
-def _now() -> str:
-    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
-
-
-def _pid_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists on this host."""
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, owned by another user
-        return True
-    return True
-
-
-def _read_small(path: Path) -> bytes:
-    """The bytes of a regular file of at most :data:`_MAX_META_BYTES` (b"" if absent,
-    unreadable or something else)."""
-    from partfrac.errors import InputFileError
-    from partfrac.io.files import read_bytes
-
-    try:
-        return read_bytes(path, max_bytes=_MAX_META_BYTES, what="run directory file")
-    except (OSError, InputFileError):
-        return b""
-
-
-def _json_of(data: bytes) -> dict[str, Any]:
-    try:
-        value = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError):
-        return {}
-    return value if isinstance(value, dict) else {}
 
 
 class RunDirectory:
@@ -238,7 +196,7 @@ class RunDirectory:
         #: The checkpoint that keeps a finished run (set by the job once it is written):
         #: named in the message of a failed write.
         self.resumable: Path | None = None
-        self._fd: int | None = None
+        self.lock = DirectoryLock(self.path, flag)
 
     # ------------------------------------------------------------------ checks
     def _fail(self, text: str) -> OutputPathError:
@@ -305,9 +263,9 @@ class RunDirectory:
                             "regular file: remove it or choose another output"
                         )
         self._check_inputs()
-        holder = self._holder()
-        if holder and self._held_by_other(holder):
-            raise RunDirectoryLockedError(self._locked_message(holder))
+        holder = self.lock.holder()
+        if holder and self.lock.held_by_other(holder):
+            raise RunDirectoryLockedError(self.lock.locked_message(holder))
 
     def _check_inputs(self) -> None:
         """Refuse an input that is one of the run files of the directory (or inside one of
@@ -334,99 +292,6 @@ class RunDirectory:
                         "output directory"
                     )
 
-    # ------------------------------------------------------------------ the lock
-    def _holder(self) -> dict[str, Any]:
-        """The lock's description (empty if there is no lock)."""
-        return _json_of(_read_small(self.path / LOCK_FILE))
-
-    @staticmethod
-    def _held_by_other(holder: Mapping[str, Any]) -> bool:
-        """Whether the lock described by ``holder`` belongs to a run that may be alive: on
-        another host, or a live process on this one (not this process)."""
-        if holder.get("host") != socket.gethostname():
-            return True
-        try:
-            pid = int(holder.get("pid", 0))
-        except (TypeError, ValueError):
-            return False
-        return pid != os.getpid() and _pid_alive(pid)
-
-    def _locked_message(self, holder: Mapping[str, Any]) -> str:
-        lock = self.path / LOCK_FILE
-        who = (
-            f"partfrac {holder.get('command') or 'run'} (pid {holder.get('pid', '?')} on host "
-            f"{holder.get('host', '?')}, since {holder.get('started', '?')})"
-        )
-        if holder.get("host") == socket.gethostname():
-            hint = "wait for it to finish or stop it"
-        else:
-            hint = f"if that run is no longer alive, remove {lock}"
-        return f"{self.flag}: {self.path} is in use by {who}; {hint}"
-
-    def _acquire(self) -> None:
-        import fcntl
-
-        lock = self.path / LOCK_FILE
-        for _ in range(100):
-            try:
-                fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-            except OSError as exc:
-                if exc.errno == errno_codes.ELOOP:
-                    raise self._fail(f"{lock} is a symbolic link; remove it") from None
-                raise write_error(lock, exc) from exc
-            try:
-                if not stat.S_ISREG(os.fstat(fd).st_mode):
-                    raise self._fail(f"{lock} is not a regular file; remove it")
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    holder = self._holder() or {"command": "another run"}
-                    raise RunDirectoryLockedError(self._locked_message(holder)) from None
-                try:  # the name may have been removed (a run ending) or replaced meanwhile
-                    same = os.path.samestat(os.fstat(fd), os.stat(lock, follow_symlinks=False))
-                except FileNotFoundError:
-                    same = False
-                if not same:
-                    os.close(fd)
-                    continue
-                holder = _json_of(os.pread(fd, _MAX_META_BYTES, 0))
-                if holder and self._held_by_other(holder):
-                    raise RunDirectoryLockedError(self._locked_message(holder))
-                text = json.dumps(
-                    {
-                        "host": socket.gethostname(),
-                        "pid": os.getpid(),
-                        "command": self.command,
-                        "started": _now(),
-                    }
-                )
-                try:
-                    os.ftruncate(fd, 0)
-                    os.pwrite(fd, (text + "\n").encode(), 0)
-                    os.fsync(fd)
-                except OSError as exc:
-                    raise write_error(lock, exc) from exc
-            except BaseException:
-                os.close(fd)
-                raise
-            self._fd = fd
-            return
-        raise RunDirectoryLockedError(  # pragma: no cover - 100 lost races
-            f"{self.flag}: could not lock {self.path}: its lock keeps changing"
-        )
-
-    def _release(self) -> None:
-        fd, self._fd = self._fd, None
-        if fd is None:
-            return
-        try:
-            with contextlib.suppress(FileNotFoundError):
-                lock = self.path / LOCK_FILE
-                if os.path.samestat(os.fstat(fd), os.stat(lock, follow_symlinks=False)):
-                    lock.unlink()
-        finally:
-            os.close(fd)  # releases the flock
-
     # ------------------------------------------------------------------ the job
     @contextlib.contextmanager
     def hold(self) -> Iterator[RunDirectory]:
@@ -441,7 +306,7 @@ class RunDirectory:
             raise
         except OSError as exc:
             raise write_error(self.path, exc) from exc
-        self._acquire()
+        self.lock.acquire(self.command)
         try:
             self.preflight()
             self._remove_temporaries()
@@ -457,7 +322,7 @@ class RunDirectory:
                     raise
                 raise self._with_hint(write_error(exc.filename or self.path, exc)) from exc
         finally:
-            self._release()
+            self.lock.release()
 
     def guarded(self, job: Callable[[], int]) -> Callable[[], int]:
         """``job`` run inside :meth:`hold`."""
@@ -498,7 +363,7 @@ class RunDirectory:
                         os.unlink(folder / entry.name)
 
     def _manifest(self) -> dict[str, Any]:
-        return _json_of(_read_small(self.path / MANIFEST_FILE))
+        return read_small_json(self.path / MANIFEST_FILE)
 
     def _move_stale(self) -> None:
         """Move the files of another run (or of this configuration, not written by this
@@ -546,7 +411,7 @@ class RunDirectory:
             "command": self.command,
             "fingerprint": self.fingerprint,
             "outputs": list(self.outputs),
-            "started": _now(),
+            "started": now_utc(),
             "partfrac_version": __version__,
         }
         with atomic_path(self._entry(MANIFEST_FILE)) as tmp:
