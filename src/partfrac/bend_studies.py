@@ -631,10 +631,10 @@ def bend_size_effect(
     for d in depth_list:
         first = next(r for r in records if r["depth"] == d)
         if first["peak_load"] > 0:
-            with (out / first["dir"] / "curve.csv").open(encoding="utf-8") as fh:
-                names = fh.readline().strip().split(",")
-                table = np.loadtxt(fh, delimiter=",", ndmin=2)
-            u, P = table[:, names.index("u")], table[:, names.index("P")]
+            from partfrac.io.run_files import read_curve_csv
+
+            columns = read_curve_csv(out / first["dir"] / "curve.csv")
+            u, P = columns["u"], columns["P"]
             curves[f"d = {d:g} mm (seed {first['seed']})"] = normalized_curve(u, P)
     meta = {
         "props": props,
@@ -775,7 +775,10 @@ def paper_bending_study(
     }
     study["wall_time_s"] = time.perf_counter() - t0
     _write_json(out / "study.json", study)
-    (out / "table2.md").write_text("\n".join(table2_markdown(study)) + "\n", encoding="utf-8")
+    from partfrac.io.files import atomic_path
+
+    with atomic_path(out / "table2.md") as tmp:
+        tmp.write_text("\n".join(table2_markdown(study)) + "\n", encoding="utf-8")
     return study
 
 

@@ -1746,9 +1746,12 @@ def _paper_config(cfg: RunConfig, *, quiet: bool) -> Job:
             f"specimen {el['specimen']}, seed {el['seed']} (elastic/summary.json)",
         }
         bending = paper_bending_study(out / "bending", quick=quick, E=modulus)
-        report = out / "report.md"
-        with report.open("a", encoding="utf-8") as fh:
-            fh.write("\n" + "\n".join(table2_markdown(bending)) + "\n")
+        from partfrac.io.files import atomic_path, inside, read_bytes
+
+        report = inside(out, "report.md")  # the tension study's report, Table 2 added
+        text = read_bytes(report, max_bytes=16 * 2**20, what="report").decode("utf-8")
+        with atomic_path(report) as tmp:  # never appended through a FIFO or a link
+            tmp.write_text(text + "\n" + "\n".join(table2_markdown(bending)) + "\n", "utf-8")
         if not quiet:
             rows = [
                 f"  Table 2 set {k}   G_f = {_num(1e3 * r['G_f'] if r['G_f'] else None)} N/m "

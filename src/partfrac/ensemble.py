@@ -1790,10 +1790,10 @@ def run_size_effect(
         first = next((r for r in records if r["size"] == size), None)
         if first is None or not first["peak_load"] > 0:
             continue
-        with (summary.out_dir / first["name"] / "curve.csv").open(encoding="utf-8") as fh:
-            names = fh.readline().strip().split(",")
-            table = np.loadtxt(fh, delimiter=",", ndmin=2)
-        u, P = table[:, names.index("u")], table[:, names.index("P")]
+        from partfrac.io.run_files import read_curve_csv
+
+        columns = read_curve_csv(summary.out_dir / first["name"] / "curve.csv")
+        u, P = columns["u"], columns["P"]
         label = f"{size} (seed {first['seed']}), d = {first['depth']:g} mm"
         curves[label] = normalized_curve(u, P)
     data, _ = _fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))

@@ -19,9 +19,9 @@ changing anything:
 While the job runs, :meth:`RunDirectory.hold` (or :meth:`RunDirectory.guarded`):
 
 1. takes the lock ``partfrac.lock`` (:mod:`partfrac.run_lock`: host, pid, command, start
-   time; an advisory :func:`fcntl.flock` held for the whole run makes taking it atomic). A lock of a live run,
-   or of a run on another host, is refused with one line naming its holder; the lock of a
-   dead run on this host (its pid gone) is taken over;
+   time; an advisory :func:`fcntl.flock` held for the whole run makes taking it atomic). A
+   lock of a live run, or of a run on another host, is refused with one line naming its
+   holder; the lock of a dead run on this host (its pid gone) is taken over;
 2. checks again, now that no other partfrac run can change the directory;
 3. removes the temporary files of an interrupted write (names ``.<stem>.<12 hex>.tmp<ext>``,
    see :data:`partfrac.io.files.TEMP_MARK`; regular files only) in the directory, ``vtk/``

@@ -591,9 +591,8 @@ def paper_tension_study(
     study["figures"] = figs
     study["wall_time_s"] = time.perf_counter() - t_start
     _write_json(out / "study.json", study)
-    (out / "report.md").write_text(
-        _report(study, specs, fit, quick, plan, _runs is not None), encoding="utf-8"
-    )
+    with atomic_path(out / "report.md") as tmp:
+        tmp.write_text(_report(study, specs, fit, quick, plan, _runs is not None), "utf-8")
     return study
 
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from partfrac.geometry.particles import Particles
-from partfrac.io.files import atomic_path, inside, jsonable
+from partfrac.io.files import atomic_path, inside, jsonable, read_bytes
 from partfrac.io.particles_csv import write_particles_csv
 from partfrac.results.history import STEP_COLUMNS
 
@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 __all__ = [
     "atomic_path",
     "curve_columns",
+    "read_curve_csv",
     "inside",
     "write_curve_csv",
     "write_run",
@@ -91,6 +92,37 @@ def write_curve_csv(path: str | os.PathLike[str], result: Result) -> Path:
             comments="",
         )
     return path
+
+
+#: Largest ``curve.csv`` read back by :func:`read_curve_csv`, bytes (a few million steps).
+MAX_CURVE_BYTES = 1 << 30
+
+
+def read_curve_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """The columns of a ``curve.csv`` written by :func:`write_curve_csv`, by name.
+
+    Only a regular file of at most :data:`MAX_CURVE_BYTES` is read (a FIFO or a device put
+    in its place is refused, not waited on).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Each column (``u`` in mm, ``P`` in N, ...) as float64.
+
+    Raises
+    ------
+    partfrac.errors.InputFileError
+        If the file is not a regular file or is too large.
+    ValueError
+        If its header or rows cannot be read.
+    """
+    import io
+
+    text = read_bytes(path, max_bytes=MAX_CURVE_BYTES, what="curve file").decode("utf-8")
+    first, _, rest = text.partition("\n")
+    names = first.strip().split(",")
+    table = np.loadtxt(io.StringIO(rest), delimiter=",", ndmin=2).reshape(-1, len(names))
+    return {name: table[:, k] for k, name in enumerate(names)}
 
 
 def write_summary_json(path: str | os.PathLike[str], result: Result) -> Path:
