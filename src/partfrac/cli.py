@@ -36,7 +36,7 @@ import argparse
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from partfrac.errors import PartfracError
 
@@ -806,6 +806,21 @@ def _flagged(message: str) -> str:
     return message
 
 
+T = TypeVar("T")
+
+
+def _driver_checked(cfg: RunConfig, check: Callable[[], T]) -> T:
+    """``check()``, a driver that cannot run the configuration reported as bad input naming
+    ``--driver`` (command line) or ``control.driver`` and the file (run file)."""
+    from partfrac.solvers.driver_check import DriverChoiceError
+
+    try:
+        return check()
+    except DriverChoiceError as exc:
+        text = str(exc).removeprefix("driver: ")
+        raise _input_error(cfg, "control.driver", text) from None
+
+
 #: What a command does once its input is checked: returns the exit code.
 Job = Callable[[], int]
 
@@ -1135,11 +1150,11 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
-    options = SolverOptions(**control)  # validate before the (possibly long) packing
+    options = _driver_checked(cfg, lambda: SolverOptions(**control))  # before the packing
     outputs = [CONFIG_FILE, CHECKPOINT_FILE, "checkpoint.snapshots/", *run_outputs(cfg)]
     run_dir = for_config(cfg, outputs, resume=resume_dir is not None)
     specimen = _specimen(cfg)
-    check_law(options.driver, specimen.problem.law)  # and the struts' laws before the run
+    _driver_checked(cfg, lambda: check_law(options.driver, specimen.problem.law))  # the laws
     run_dir.fingerprint = config_fingerprint(cfg.to_dict(), specimen.particles)
     fingerprint = problem_fingerprint(specimen.problem)
     config = cfg.to_dict()
@@ -1538,10 +1553,10 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
 
     out = _out_dir(cfg)
     control = dict(cfg["control"])
-    options = SolverOptions(**control)  # validate before the packing
+    options = _driver_checked(cfg, lambda: SolverOptions(**control))  # before the packing
     run_dir = for_config(cfg, [CONFIG_FILE, *run_outputs(cfg)])
     specimen = _beam_specimen(cfg)
-    check_law(options.driver, specimen.problem.law)  # and the struts' laws before the run
+    _driver_checked(cfg, lambda: check_law(options.driver, specimen.problem.law))  # the laws
     run_dir.fingerprint = fingerprint(cfg.to_dict(), specimen.particles)
     config = cfg.to_dict()
     output = cfg["output"]

@@ -83,3 +83,20 @@ def test_cli_refuses_brittle_struts_of_the_step_driver(argv: list[str], tmp_path
     assert proc.stderr.splitlines() == [proc.stderr.strip()]
     assert proc.stderr.startswith("partfrac: error: --driver: 'steps' cannot release the ")
     assert not out.exists()  # refused before the run: no file written
+
+
+def test_a_run_file_refusal_names_the_key_and_the_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from partfrac.cli import main
+
+    case = tmp_path / "case.toml"
+    case.write_text(
+        '[run]\ncommand = "tension"\n[control]\ndriver = "steps"\ncontrol = "opening"\n'
+        "[loading]\ngauge = [10.0, 20.0]\n",
+        encoding="utf-8",
+    )
+    assert main(["run", str(case), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"partfrac: error: {case}: control.driver: "), err
+    assert not (tmp_path / "o").exists()
