@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from partfrac.errors import PartfracError
+from partfrac.paper import BETA, G_FACTOR, G_PRIME_FACTOR, GAMMA
 
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
@@ -257,15 +258,15 @@ def _add_material(p: argparse.ArgumentParser) -> None:
     mat.add_argument(
         "--beta",
         type=_real,
-        default=1.65,
+        default=BETA,
         help="influence-zone factor: struts join particles with L < beta (r_i + r_j) "
-        "(dimensionless, default 1.65)",
+        f"(dimensionless, default {BETA})",
     )
     mat.add_argument(
         "--gamma",
         type=_real,
-        default=0.9,
-        help="particle-segment factor L_i = gamma r_i (dimensionless, default 0.9)",
+        default=GAMMA,
+        help=f"particle-segment factor L_i = gamma r_i (dimensionless, default {GAMMA})",
     )
     mat.add_argument(
         "--thickness", type=_real, default=1.0, help="specimen thickness b, mm (default 1)"
@@ -694,13 +695,13 @@ def _add_beam_material(p: argparse.ArgumentParser) -> None:
         "--beta",
         type=_real,
         default=None,
-        help="influence-zone factor (dimensionless, default 1.65)",
+        help=f"influence-zone factor (dimensionless, default {BETA})",
     )
     mat.add_argument(
         "--gamma",
         type=_real,
         default=None,
-        help="particle-segment factor (dimensionless, default 0.9)",
+        help=f"particle-segment factor (dimensionless, default {GAMMA})",
     )
     mat.add_argument("--thickness", type=_real, default=None, help="thickness b, mm (default 1)")
 
@@ -741,15 +742,16 @@ def _add_bend_study(p: argparse.ArgumentParser) -> None:
         "--g",
         type=_positive_float,
         default=None,
-        help="LEFM geometry factor g(a0/d) of Eq. 11, with --g-prime (default: 6.07 for the "
+        help="LEFM geometry factor g(a0/d) of Eq. 11, with --g-prime (default: "
+        f"{G_FACTOR} for the "
         "paper's geometry, else computed)",
     )
     bend.add_argument(
         "--g-prime",
         type=_positive_float,
         default=None,
-        help="its derivative g'(a0/d) of Eq. 12, with --g (default: 35.2 for the paper's "
-        "geometry, else computed)",
+        help=f"its derivative g'(a0/d) of Eq. 12, with --g (default: {G_PRIME_FACTOR} for the "
+        "paper's geometry, else computed)",
     )
     bend.add_argument(
         "--E",

@@ -55,6 +55,16 @@ from types import MappingProxyType
 from typing import Any
 
 from partfrac.errors import PartfracError
+from partfrac.paper import (
+    BETA,
+    G_FACTOR,
+    G_PRIME_FACTOR,
+    GAMMA,
+    NOTCH_RATIO,
+    PAPER_SPECIMENS,
+    PROPERTY_SETS,
+    SPAN_TO_DEPTH,
+)
 from partfrac.validation import MAGNITUDE_TEXT, SEED_EXPECTED, carried, duplicates, is_seed
 
 __all__ = [
@@ -203,8 +213,6 @@ def _listed(item: Callable[[Any], Any], expected: str) -> Callable[[Any], tuple[
 
 
 def _paper_names() -> tuple[str, ...]:
-    from partfrac.geometry.gradation import PAPER_SPECIMENS
-
     return PAPER_SPECIMENS
 
 
@@ -242,12 +250,9 @@ MAX_BYTES = 1024 * 1024
 
 COMMAND_NAMES = ("tension", "elastic", "size-effect", "paper", "generate", "bend")
 
-#: The paper's matrix property sets of the notched beams: (G_f N/mm, f_t MPa); the same as
-#: :data:`partfrac.specimens.bending.PROPERTY_SETS` (a test keeps them equal; not imported,
-#: so that reading a run file imports no numerics).
-BEAM_PROPERTY_SETS: Mapping[int, tuple[float, float]] = MappingProxyType(
-    {1: (0.024, 3.0), 2: (0.024, 1.5), 3: (0.24, 3.0)}
-)
+#: The paper's matrix property sets of the notched beams: (G_f N/mm, f_t MPa), those of
+#: :mod:`partfrac.paper`.
+BEAM_PROPERTY_SETS: Mapping[int, tuple[float, float]] = PROPERTY_SETS
 _props = _integer("1, 2 or 3 (the paper's property sets)", lambda n: n in BEAM_PROPERTY_SETS)
 _nonneg_mm = _number("a finite number >= 0 in mm", lambda x: x >= 0)
 _ratio = _number("a number in the open interval (0, 1)", lambda x: 0 < x < 1)
@@ -395,12 +400,12 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
             ),
             "beta": _key(
                 _number("a number > 1 (influence-zone factor)", lambda x: x > 1),
-                1.65,
+                BETA,
                 "influence-zone factor beta: struts where L < beta (r_i + r_j)",
             ),
             "gamma": _key(
                 _number("a number in (0, 1] (particle-segment factor)", lambda x: 0 < x <= 1),
-                0.9,
+                GAMMA,
                 "particle-segment factor gamma: L_i = gamma r_i",
             ),
             "thickness": _key(
@@ -533,22 +538,22 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
                 "material.f_t default to it",
             ),
             "span_to_depth": _key(
-                _positive, 8.0 / 3.0, "bend: span over depth S/d of every beam (the paper: 8/3)"
+                _positive, SPAN_TO_DEPTH, "bend: span over depth S/d of every beam (the paper: 8/3)"
             ),
             "notch_ratio": _key(
-                _ratio, 1.0 / 6.0, "bend: notch depth over beam depth a0/d (the paper: 1/6)"
+                _ratio, NOTCH_RATIO, "bend: notch depth over beam depth a0/d (the paper: 1/6)"
             ),
             "g": _key(
                 _positive,
                 None,
                 "bend: LEFM geometry factor g(a0/d) of Eq. 11 (dimensionless), with g_prime",
-                unset="6.07 for the paper's geometry, else computed (Guinea et al. 1998)",
+                unset=f"{G_FACTOR} for the paper's geometry, else computed (Guinea et al. 1998)",
             ),
             "g_prime": _key(
                 _positive,
                 None,
                 "bend: its derivative g'(a0/d) of Eq. 12 (dimensionless), with g",
-                unset="35.2 for the paper's geometry, else computed",
+                unset=f"{G_PRIME_FACTOR} for the paper's geometry, else computed",
             ),
             "E": _key(
                 _number("a positive finite number in MPa", lambda x: x > 0),

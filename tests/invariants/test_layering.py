@@ -19,6 +19,7 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "partfrac"
 RANK = {
     "errors": -1,  # the error base classes: anyone may import them
     "validation": -1,  # the range of single input values (imports nothing of partfrac)
+    "paper": -1,  # the paper's constants (imports nothing of partfrac)
     "geometry": 0,
     "network": 1,
     "material": 2,
@@ -81,3 +82,8 @@ def test_the_layers_exist() -> None:
     # guards the test itself: a renamed folder must be renamed here too
     for layer in RANK:
         assert (SRC / layer).is_dir() or (SRC / f"{layer}.py").is_file(), layer
+
+
+def test_paper_constants_import_nothing_of_partfrac() -> None:
+    """paper.py holds plain values: anyone may import it, so it imports nothing of partfrac."""
+    assert _imports(SRC / "paper.py") == []

@@ -135,12 +135,6 @@ def test_props_and_material_flags(tmp_path: Path) -> None:
     assert p["unloading"] == "secant"
 
 
-def test_property_sets_agree_with_the_specimens() -> None:
-    from partfrac.specimens.bending import PROPERTY_SETS
-
-    assert dict(BEAM_PROPERTY_SETS) == PROPERTY_SETS
-
-
 def test_hybrid_beam_under_cmod_control(tmp_path: Path) -> None:
     """d = 72 is hybrid by default (its span exceeds the 96 mm random region); its ParaView
     files carry the truss nodes too; CMOD control runs it."""

@@ -51,6 +51,7 @@ from numpy.polynomial import Polynomial
 from numpy.typing import ArrayLike, NDArray
 
 from partfrac.analysis.size_effect import SizeEffectFit
+from partfrac.paper import G_FACTOR, G_PRIME_FACTOR, NOTCH_RATIO, SPAN_TO_DEPTH
 
 FloatArray = NDArray[np.float64]
 
@@ -67,11 +68,12 @@ __all__ = [
 ]
 
 #: The paper's notch depth a₀/d and span-to-depth ratio S/d of its three-point-bend beams.
-PAPER_ALPHA0 = 1.0 / 6.0
-PAPER_SPAN_TO_DEPTH = 8.0 / 3.0
-#: g(α₀) and g′(α₀) as printed in the paper for those beams (dimensionless).
-PAPER_G = 6.07
-PAPER_G_PRIME = 35.2
+#: g(α₀) and g′(α₀) as printed in the paper for those beams (dimensionless). All four are
+#: those of :mod:`partfrac.paper`.
+PAPER_ALPHA0 = NOTCH_RATIO
+PAPER_SPAN_TO_DEPTH = SPAN_TO_DEPTH
+PAPER_G = G_FACTOR
+PAPER_G_PRIME = G_PRIME_FACTOR
 
 GeometrySource = Literal["given", "computed"]
 

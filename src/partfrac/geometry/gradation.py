@@ -9,12 +9,12 @@ area (2D) / volume (3D) fraction of the specimen (:meth:`Gradation.from_fraction
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from partfrac.geometry.particles import Box
+from partfrac.paper import PAPER_DIAMETERS, PAPER_SPECIMENS, TABLE_1
 
 __all__ = [
     "PAPER_3D_FRACTION_SCALE",
@@ -194,34 +194,14 @@ class Gradation:
 
 # --- The paper's specimens (Bažant et al. 1990, Table 1) ---------------------------------
 
-PAPER_DIAMETERS: tuple[float, ...] = (12.0, 8.0, 5.0, 3.0, 1.0)
-"""Diameters in mm of the paper's five size classes; the maximum aggregate size is 12 mm."""
-
-_COUNTS_1 = (2, 16, 14, 68, 35)
-_COUNTS_2 = (9, 66, 58, 273, 140)
-_COUNTS_3 = (39, 264, 235, 1095, 563)
-
-# name -> (depth d in mm, counts per class of PAPER_DIAMETERS)
-_PAPER_TABLE: MappingProxyType[str, tuple[float, tuple[int, ...]]] = MappingProxyType(
-    {
-        "1A": (36.0, _COUNTS_1),
-        "1B": (36.0, _COUNTS_1),
-        "1C": (36.0, _COUNTS_1),
-        "1D": (36.0, _COUNTS_1),
-        "2A": (72.0, _COUNTS_2),
-        "2B": (72.0, _COUNTS_2),
-        "3A": (144.0, _COUNTS_3),
-    }
-)
-
-PAPER_SPECIMENS: tuple[str, ...] = tuple(_PAPER_TABLE)
-"""Names of the paper's direct-tension specimens (Table 1): 1A–1D, 2A–2B, 3A."""
+# PAPER_DIAMETERS (mm), PAPER_SPECIMENS and the counts of Table 1 are those of
+# :mod:`partfrac.paper`.
 
 
 def _paper_entry(name: str) -> tuple[float, tuple[int, ...]]:
     key = str(name).strip().upper()
     try:
-        return _PAPER_TABLE[key]
+        return TABLE_1[key]
     except KeyError:
         raise ValueError(
             f"name: expected one of {', '.join(PAPER_SPECIMENS)} (case-insensitive), got {name!r}"

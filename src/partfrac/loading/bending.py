@@ -34,6 +34,7 @@ from partfrac.material.law import Matrix, StrutLaw
 from partfrac.network.connectivity import prune, zero_energy_nodes
 from partfrac.network.notch import crossing_struts
 from partfrac.network.struts import Network, build_network
+from partfrac.paper import BETA, GAMMA
 
 BoolArray = NDArray[np.bool_]
 FloatArray = NDArray[np.float64]
@@ -41,7 +42,7 @@ IntArray = NDArray[np.int64]
 
 #: Pseudo-particle radius of a truss node per unit lattice spacing: with β = 1.65 the
 #: influence zones of nearest neighbours (distance h) overlap, those at √3 h do not.
-TRUSS_RADIUS = 0.6 / 1.65
+TRUSS_RADIUS = 0.6 / BETA
 #: Default truss spacing, mm.
 TRUSS_SPACING = 3.0
 #: Pivot ratio below which the beam with its pads is singular.
@@ -174,8 +175,8 @@ def three_point_bend(
     region: tuple[float, float] | None = None,
     truss_spacing: float | None = None,
     truss_modulus: float | None = None,
-    beta: float = 1.65,
-    gamma: float = 0.9,
+    beta: float = BETA,
+    gamma: float = GAMMA,
     thickness: float = 1.0,
 ) -> Problem:
     """A notched three-point-bend beam (module doc).
@@ -226,7 +227,7 @@ def three_point_bend(
     w = beta * r_max if pad_width is None else float(pad_width)
     if not (np.isfinite(w) and 0 < w < 0.25 * S):
         if pad_width is None:  # the default: the user gave beta (or a short span)
-            head = "span" if beta == 1.65 else "beta"  # the one the caller changed
+            head = "span" if beta == BETA else "beta"  # the one the caller changed
             raise ValueError(
                 f"{head}: the default pad width beta r_max = {beta!r} x {r_max:g} mm = {w:g} mm "
                 f"is not below S/4 = {0.25 * S:g} mm; expected a longer span, a smaller beta "

@@ -10,6 +10,7 @@ from partfrac.loading.problem import Problem
 from partfrac.material.law import Matrix, StrutLaw
 from partfrac.network.connectivity import prune, zero_energy_nodes
 from partfrac.network.struts import Network, build_network
+from partfrac.paper import BETA, GAMMA
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
@@ -121,8 +122,8 @@ def direct_tension(
     particles: Particles,
     material: Matrix | None = None,
     *,
-    beta: float = 1.65,
-    gamma: float = 0.9,
+    beta: float = BETA,
+    gamma: float = GAMMA,
     thickness: float = 1.0,
     grip_width: float | None = None,
     gauge: tuple[float, float] | None = None,
@@ -168,7 +169,7 @@ def direct_tension(
     L = particles.box.length
     if not (np.isfinite(width) and 0.0 < width < 0.5 * L):
         if grip_width is None:  # the default: the user gave beta (or the particles)
-            head = "length" if beta == 1.65 else "beta"  # the one the caller changed
+            head = "length" if beta == BETA else "beta"  # the one the caller changed
             raise ValueError(
                 f"{head}: the default grip width beta r_max = {beta!r} x {r_max:g} mm = "
                 f"{width:g} mm is not below L/2 = {0.5 * L:g} mm; expected a longer specimen, "

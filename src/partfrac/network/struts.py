@@ -10,6 +10,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.geometry.particles import Particles
+from partfrac.paper import BETA, GAMMA
 from partfrac.validation import MAGNITUDE_TEXT, carried
 
 FloatArray = NDArray[np.float64]
@@ -199,7 +200,7 @@ def _candidate_pairs(x: FloatArray, r: FloatArray, beta: float) -> IntArray:
 
 
 def build_network(
-    particles: Particles, *, beta: float = 1.65, gamma: float = 0.9, thickness: float = 1.0
+    particles: Particles, *, beta: float = BETA, gamma: float = GAMMA, thickness: float = 1.0
 ) -> Network:
     """Join every pair of particles whose influence zones overlap: ``L < β (r_i + r_j)``.
 

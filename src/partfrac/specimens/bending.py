@@ -24,13 +24,11 @@ from partfrac.geometry.gradation import Gradation
 from partfrac.geometry.packing import PackingError
 from partfrac.loading.bending import three_point_bend as _three_point_bend
 from partfrac.material.law import Matrix
+from partfrac.paper import BETA, F_T, G_F, GAMMA, PROPERTY_SETS
 from partfrac.specimens.tension import Specimen
 from partfrac.validation import check_seed_argument
 
-#: The paper's matrix property sets for the beams: (G_f N/mm, f_t MPa).
-PROPERTY_SETS: dict[int, tuple[float, float]] = {1: (0.024, 3.0), 2: (0.024, 1.5), 3: (0.24, 3.0)}
-#: The paper's beam depths, mm.
-PAPER_DEPTHS: tuple[float, ...] = (36.0, 72.0, 144.0)
+# PROPERTY_SETS (G_f N/mm, f_t MPa) is that of :mod:`partfrac.paper`.
 #: Width of the random region of hybrid beams, mm (8 d_a).
 REGION_WIDTH = 96.0
 
@@ -112,8 +110,8 @@ def three_point_bend(
     E_m: float = 30000.0,
     E_a: float | None = None,
     unloading: str = "parallel",
-    beta: float = 1.65,
-    gamma: float = 0.9,
+    beta: float = BETA,
+    gamma: float = GAMMA,
     thickness: float = 1.0,
 ) -> Specimen:
     """A notched three-point-bend beam (SPEC §4; defaults in the module doc).
@@ -161,7 +159,7 @@ def three_point_bend(
         raise ValueError(f"depth: expected a positive beam depth in mm, got {depth!r}")
     if props is not None and props not in PROPERTY_SETS:
         raise ValueError(f"props: expected one of 1, 2, 3 (the paper's sets), got {props!r}")
-    base = PROPERTY_SETS[props] if props is not None else (0.024, 3.0)
+    base = PROPERTY_SETS[props] if props is not None else (G_F, F_T)
     G_f = base[0] if G_f is None else float(G_f)
     f_t = base[1] if f_t is None else float(f_t)
     E_a = 6.0 * E_m if E_a is None else E_a

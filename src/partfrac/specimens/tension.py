@@ -19,6 +19,7 @@ from partfrac.geometry import (
 from partfrac.loading.problem import Problem
 from partfrac.loading.tension import direct_tension as _direct_tension
 from partfrac.material.law import Matrix
+from partfrac.paper import BETA, F_T, G_F, GAMMA
 from partfrac.validation import check_seed_argument
 
 
@@ -39,13 +40,13 @@ def direct_tension(
     particles: Particles | None = None,
     depth: float | None = None,
     length: float | None = None,
-    G_f: float = 0.024,
-    f_t: float = 3.0,
+    G_f: float = G_F,
+    f_t: float = F_T,
     E_m: float = 30000.0,
     E_a: float | None = None,
     unloading: str = "parallel",
-    beta: float = 1.65,
-    gamma: float = 0.9,
+    beta: float = BETA,
+    gamma: float = GAMMA,
     thickness: float = 1.0,
     grip_width: float | None = None,
     dim: int | None = None,
