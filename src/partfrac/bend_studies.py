@@ -50,6 +50,25 @@ from typing import Any
 
 import numpy as np
 
+from partfrac.paper import (
+    BETA,
+    E_M,
+    ELASTIC_STRAIN,
+    EXPERIMENTS,
+    F_T,
+    G_FACTOR,
+    G_PRIME_FACTOR,
+    GAMMA,
+    MAX_AGGREGATE,
+    NOTCH_RATIO,
+    PAPER_DEPTHS,
+    PAPER_SEEDS,
+    PROPERTY_SETS,
+    QUICK_SEEDS,
+    SPAN_TO_DEPTH,
+    TABLE_2,
+)
+
 __all__ = [
     "EXPERIMENTS",
     "PAPER_TABLE2",
@@ -59,26 +78,10 @@ __all__ = [
     "table2_markdown",
 ]
 
-#: The paper's Table 2 for its property sets 1, 2, 3: G_f in N/mm, c_f in mm.
-PAPER_TABLE2: Mapping[int, Mapping[str, float]] = {
-    1: {"G_f": 0.0165, "c_f": 3.5},
-    2: {"G_f": 0.0068, "c_f": 4.2},
-    3: {"G_f": 0.0312, "c_f": 5.9},
-}
-#: The experiments in the paper's Table 2 (Bažant & Kazemi 1988): G_f N/mm, c_f mm.
-EXPERIMENTS: Mapping[str, Mapping[str, float]] = {
-    "mortar": {"G_f": 0.020, "c_f": 1.9},
-    "concrete": {"G_f": 0.037, "c_f": 13.5},
-}
-#: The paper's beam geometry: span over depth and notch depth over depth.
-PAPER_SPAN_TO_DEPTH = 8.0 / 3.0
-PAPER_NOTCH_RATIO = 1.0 / 6.0
-#: Beam depths (mm) and seeds of the paper study, full and quick.
-PAPER_DEPTHS: tuple[float, ...] = (36.0, 72.0, 144.0)
-PAPER_SEEDS: tuple[int, ...] = (0, 1, 2, 3, 4)
-QUICK_SEEDS: tuple[int, ...] = (0, 1)
-#: The strain of the paper's elastic measurement: u = 0.004 mm over L = 384 mm (3A).
-ELASTIC_STRAIN = 0.004 / 384.0
+#: The paper's Table 2, the experiments beside it, the beam geometry (S/d, a₀/d), the depths
+#: (mm) and seeds of the study and the strain of the elastic measurement are those of
+#: :mod:`partfrac.paper`.
+PAPER_TABLE2 = TABLE_2
 
 
 # ---------------------------------------------------------------------------- files
@@ -98,8 +101,8 @@ def _write_json(path: Path, data: Any) -> Path:
 
 
 def _is_paper_geometry(span_to_depth: float, notch_ratio: float) -> bool:
-    return math.isclose(span_to_depth, PAPER_SPAN_TO_DEPTH, rel_tol=1e-9) and math.isclose(
-        notch_ratio, PAPER_NOTCH_RATIO, rel_tol=1e-9
+    return math.isclose(span_to_depth, SPAN_TO_DEPTH, rel_tol=1e-9) and math.isclose(
+        notch_ratio, NOTCH_RATIO, rel_tol=1e-9
     )
 
 
@@ -135,8 +138,8 @@ class BeamTask:
     props: int | None
     out_dir: str
     specimen_kwargs: Mapping[str, Any] = field(default_factory=dict)
-    span_to_depth: float = PAPER_SPAN_TO_DEPTH
-    notch_ratio: float = PAPER_NOTCH_RATIO
+    span_to_depth: float = SPAN_TO_DEPTH
+    notch_ratio: float = NOTCH_RATIO
     run_kwargs: Mapping[str, Any] = field(default_factory=dict)
     history: bool = True
     figures: bool = True
@@ -166,8 +169,8 @@ def check_beams(
     *,
     props: int | None = 1,
     specimen_kwargs: Mapping[str, Any] | None = None,
-    span_to_depth: float = PAPER_SPAN_TO_DEPTH,
-    notch_ratio: float = PAPER_NOTCH_RATIO,
+    span_to_depth: float = SPAN_TO_DEPTH,
+    notch_ratio: float = NOTCH_RATIO,
 ) -> None:
     """Build the shallowest beam of a study (depth ``min(depths)`` mm, packed with ``seed``),
     so that a depth or a ratio too small for the particles is refused before the runs.
@@ -285,10 +288,10 @@ def _run_all(tasks: Sequence[BeamTask], workers: int) -> list[dict[str, Any]]:
 # ---------------------------------------------------------------------------- E of Eq. 11
 def macroscopic_modulus(
     *,
-    E_m: float = 30000.0,
+    E_m: float = E_M,
     E_a: float | None = None,
-    beta: float = 1.65,
-    gamma: float = 0.9,
+    beta: float = BETA,
+    gamma: float = GAMMA,
     thickness: float = 1.0,
     specimen: str = "3A",
     seed: int = 0,
@@ -335,28 +338,11 @@ def macroscopic_modulus(
 
 
 # ---------------------------------------------------------------------------- statistics
-def _moments(values: np.ndarray) -> dict[str, float | int | None]:
-    n = int(values.size)
-    if n == 0:
-        return {"n": 0, "mean": None, "std": None, "cv": None, "min": None, "max": None}
-    mean = float(values.mean())
-    std = float(values.std(ddof=1)) if n > 1 else math.nan
-    return {
-        "n": n,
-        "mean": mean,
-        "std": std,
-        "cv": std / mean if mean else math.nan,
-        "min": float(values.min()),
-        "max": float(values.max()),
-    }
-
-
 def _by_depth(records: Sequence[Mapping[str, Any]], key: str) -> dict[str, dict[str, Any]]:
-    out = {}
-    for d in sorted({float(r["depth"]) for r in records}):
-        vals = [r[key] for r in records if float(r["depth"]) == d and r.get(key) is not None]
-        out[f"{d:g}"] = _moments(np.array(vals, dtype=np.float64))
-    return out
+    """n, mean, std, cv, min and max of ``key`` per depth (None throughout for no values)."""
+    from partfrac.analysis.statistics import by_depth
+
+    return {d: m.as_dict(empty=None) for d, m in by_depth(records, key).items()}
 
 
 def _notch_sensitivity(peaks: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
@@ -383,8 +369,8 @@ def fracture_from_fit(
     E: float,
     g: float | None = None,
     g_prime: float | None = None,
-    span_to_depth: float = PAPER_SPAN_TO_DEPTH,
-    notch_ratio: float = PAPER_NOTCH_RATIO,
+    span_to_depth: float = SPAN_TO_DEPTH,
+    notch_ratio: float = NOTCH_RATIO,
 ) -> dict[str, Any]:
     """G_f (N/mm) and c_f (mm) of a size effect fit with their standard errors, by the rule
     of the module doc for g and g′, and beside them with g, g′ computed for the geometry.
@@ -397,13 +383,13 @@ def fracture_from_fit(
         ``computed_geometry`` (the same with the computed g, g′ and their
         ``alpha0``/``span_to_depth``).
     """
-    from partfrac.analysis.fracture import PAPER_G, PAPER_G_PRIME, fracture_parameters
+    from partfrac.analysis.fracture import fracture_parameters
 
     computed = fracture_parameters(fit, E=E, alpha0=notch_ratio, span_to_depth=span_to_depth)
     if g is not None and g_prime is not None:
         main, source = fracture_parameters(fit, E=E, g=g, g_prime=g_prime), "given"
     elif _is_paper_geometry(span_to_depth, notch_ratio):
-        main = fracture_parameters(fit, E=E, g=PAPER_G, g_prime=PAPER_G_PRIME)
+        main = fracture_parameters(fit, E=E, g=G_FACTOR, g_prime=G_PRIME_FACTOR)
         source = "paper"
     else:
         main, source = computed, "computed"
@@ -412,7 +398,7 @@ def fracture_from_fit(
         **{k: getattr(main, k) for k in keys},
         "g_source": source,
         "g_source_detail": {
-            "paper": f"the paper's printed g(1/6) = {PAPER_G}, g'(1/6) = {PAPER_G_PRIME} "
+            "paper": f"the paper's printed g(1/6) = {G_FACTOR}, g'(1/6) = {G_PRIME_FACTOR} "
             "(its beams: S/d = 8/3, a0/d = 1/6)",
             "given": "given by the user",
             "computed": f"computed for a0/d = {notch_ratio:.6g}, S/d = {span_to_depth:.6g} "
@@ -442,33 +428,22 @@ def _fit_and_write(
     notch_ratio: float,
     meta: Mapping[str, Any],
 ) -> tuple[dict[str, Any], Any]:
-    from partfrac.analysis.size_effect import fit_size_effect
+    from partfrac.analysis.size_effect import size_effect_record
     from partfrac.plots import analysis_plots as aplots
     from partfrac.plots.peak_loads import plot_peak_loads
 
     done = [r for r in records if r["peak_load"] > 0]
     d = np.array([r["depth"] for r in done], dtype=np.float64)
     s = np.array([r["sigma_N"] for r in done], dtype=np.float64)
-    keys = ("A", "C", "B", "lambda0", "d0")
-    data: dict[str, Any] = {"test": "bend", **meta}
-    data.update({k: None for k in keys})
-    data.update({f"{k}_stderr": None for k in keys})
-    data.update({"r2": None, "n": int(d.size), "d_a": d_a, "f_u": f_u, "error": None})
+    record = size_effect_record(d, s, d_a=d_a, f_u=f_u)
+    data: dict[str, Any] = {"test": "bend", **meta, **record.as_dict()}
     for k in ("G_f", "G_f_stderr", "c_f", "c_f_stderr", "g", "g_prime", "g_source"):
         data[k] = None
     data["E"] = E["E"]
     data["E_source"] = E["source"]
     data["E_measurement"] = dict(E)
-    fit = None
-    try:
-        fit = fit_size_effect(d, s, d_a=d_a, f_u=f_u)
-    except ValueError as exc:  # fewer than 2 sizes, or no size effect (SizeEffectFitError)
-        data["error"] = str(exc)
+    fit = record.fit
     if fit is not None:
-        for k in keys:
-            data[k] = getattr(fit, k)
-            data[f"{k}_stderr"] = getattr(fit, f"{k}_stderr")
-        data["r2"] = fit.r2
         data["cov_AC"] = fit.cov_AC
         data.update(
             fracture_from_fit(
@@ -515,9 +490,9 @@ def bend_size_effect(
     *,
     props: int | None = 1,
     specimen_kwargs: Mapping[str, Any] | None = None,
-    span_to_depth: float = PAPER_SPAN_TO_DEPTH,
-    notch_ratio: float = PAPER_NOTCH_RATIO,
-    d_a: float = 12.0,
+    span_to_depth: float = SPAN_TO_DEPTH,
+    notch_ratio: float = NOTCH_RATIO,
+    d_a: float = MAX_AGGREGATE,
     f_u: float | None = None,
     E: float | Mapping[str, Any] | None = None,
     g: float | None = None,
@@ -589,9 +564,7 @@ def bend_size_effect(
         raise ValueError(f"figures: expected 'all', 'first' or 'none', got {figures!r}")
     if (g is None) != (g_prime is None):
         raise ValueError(f"g_prime: expected g and g_prime together, got g={g!r}, {g_prime=!r}")
-    from partfrac.specimens.bending import PROPERTY_SETS
-
-    f_t = float(skw.get("f_t") or (PROPERTY_SETS[props][1] if props is not None else 3.0))
+    f_t = float(skw.get("f_t") or (PROPERTY_SETS[props][1] if props is not None else F_T))
     f_u = f_t if f_u is None else float(f_u)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -744,7 +717,7 @@ def paper_bending_study(
         )
         sets[str(k)] = {key: v for key, v in data.items() if key != "runs"}
         sets[str(k)]["runs"] = [{key: r[key] for key in _RUN_KEYS} for r in data["runs"]]
-        paper = PAPER_TABLE2[k]
+        paper = TABLE_2[k]
         row: dict[str, Any] = {"paper_G_f": paper["G_f"], "paper_c_f": paper["c_f"]}
         for q in ("G_f", "c_f"):
             ours = data.get(q)
@@ -769,7 +742,7 @@ def paper_bending_study(
         "E": modulus,
         "sets": sets,
         "table2": table,
-        "paper_table2": {str(k): dict(v) for k, v in PAPER_TABLE2.items()},
+        "paper_table2": {str(k): dict(v) for k, v in TABLE_2.items()},
         "experiments": {k: dict(v) for k, v in EXPERIMENTS.items()},
         "units": {"G_f": "N/mm", "c_f": "mm", "E": "MPa", "peak_load": "N"},
     }
@@ -802,7 +775,7 @@ def _pct(v: Any) -> str:
 def table2_markdown(study: Mapping[str, Any]) -> list[str]:
     """The report section of :func:`paper_bending_study`: Table 2 beside the paper's and the
     experiments, the fits, the peak loads per depth and their scatter (markdown lines)."""
-    from partfrac.analysis.fracture import PAPER_G, PAPER_G_PRIME, geometry_factor
+    from partfrac.analysis.fracture import geometry_factor
 
     plan = study["plan"]
     E = study["E"]
@@ -817,13 +790,13 @@ def table2_markdown(study: Mapping[str, Any]) -> list[str]:
         f"outside). Load-point control following the path. Wall time {study['wall_time_s']:.1f} s."
     )
     L.append("")
-    g_c, gp_c = geometry_factor(PAPER_NOTCH_RATIO, PAPER_SPAN_TO_DEPTH)
+    g_c, gp_c = geometry_factor(NOTCH_RATIO, SPAN_TO_DEPTH)
     L.append(
-        f"E of Eq. 11: {E['E'] / 1e3:.4g} GPa ({E['source']}). g(1/6) = {PAPER_G} and "
-        f"g'(1/6) = {PAPER_G_PRIME} as printed in the paper; the LEFM formula for this geometry "
+        f"E of Eq. 11: {E['E'] / 1e3:.4g} GPa ({E['source']}). g(1/6) = {G_FACTOR} and "
+        f"g'(1/6) = {G_PRIME_FACTOR} as printed in the paper; the LEFM formula for this geometry "
         f"(Guinea et al. 1998) gives g = {g_c:.3g}, g' = {gp_c:.3g}; with those, G_f differs by "
-        f"{100 * (g_c / PAPER_G - 1):+.0f} % and c_f by "
-        f"{100 * ((g_c / gp_c) / (PAPER_G / PAPER_G_PRIME) - 1):+.1f} % from the values with the "
+        f"{100 * (g_c / G_FACTOR - 1):+.0f} % and c_f by "
+        f"{100 * ((g_c / gp_c) / (G_FACTOR / G_PRIME_FACTOR) - 1):+.1f} % from the values with the "
         "printed ones (columns 'LEFM g')."
     )
     L.append("")

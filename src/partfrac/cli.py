@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from partfrac.errors import PartfracError
-from partfrac.paper import BETA, G_FACTOR, G_PRIME_FACTOR, GAMMA
+from partfrac.paper import AGGREGATE_TO_MATRIX, BETA, E_M, F_T, G_F, G_FACTOR, G_PRIME_FACTOR, GAMMA
 
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
@@ -230,17 +230,20 @@ def _add_material(p: argparse.ArgumentParser) -> None:
     mat.add_argument(
         "--Gf",
         type=_real,
-        default=0.024,
-        help="fracture energy of the matrix layer G_f, N/mm (default 0.024 = 24 N/m)",
+        default=G_F,
+        help=f"fracture energy of the matrix layer G_f, N/mm (default {G_F} = 24 N/m)",
     )
     mat.add_argument(
-        "--ft", type=_real, default=3.0, help="tensile strength of the matrix f_t, MPa (default 3)"
+        "--ft",
+        type=_real,
+        default=F_T,
+        help=f"tensile strength of the matrix f_t, MPa (default {F_T:g})",
     )
     mat.add_argument(
         "--Em",
         type=_real,
-        default=30000.0,
-        help="Young's modulus of the matrix E_m, MPa (default 30000)",
+        default=E_M,
+        help=f"Young's modulus of the matrix E_m, MPa (default {E_M:g})",
     )
     mat.add_argument(
         "--Ea",
@@ -1423,7 +1426,12 @@ def _size_effect_config(
     from partfrac.material.law import Matrix
 
     m = cfg["material"]
-    Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
+    Matrix(
+        m["G_f"],
+        m["f_t"],
+        m["E_m"],
+        AGGREGATE_TO_MATRIX * m["E_m"] if m["E_a"] is None else m["E_a"],
+    )
 
     def job() -> int:
         if engine is None:
@@ -1625,7 +1633,12 @@ def _bend_size_effect_config(
     control = dict(cfg["control"])
     SolverOptions(**control)
     m = cfg["material"]
-    Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
+    Matrix(
+        m["G_f"],
+        m["f_t"],
+        m["E_m"],
+        AGGREGATE_TO_MATRIX * m["E_m"] if m["E_a"] is None else m["E_a"],
+    )
     workers = 1 if engine is None else int(engine["workers"])  # never a scheduler (checked)
     f_u = m["f_t"] if se["f_u"] is None else se["f_u"]
     from partfrac.bend_studies import check_beams

@@ -56,13 +56,19 @@ from typing import Any
 
 from partfrac.errors import PartfracError
 from partfrac.paper import (
+    AGGREGATE_TO_MATRIX,
     BETA,
+    E_M,
+    F_T,
+    G_F,
     G_FACTOR,
     G_PRIME_FACTOR,
     GAMMA,
     NOTCH_RATIO,
+    PAPER_DEPTHS,
     PAPER_SPECIMENS,
     PROPERTY_SETS,
+    SIZE_EFFECT_SPECIMENS,
     SPAN_TO_DEPTH,
 )
 from partfrac.validation import MAGNITUDE_TEXT, SEED_EXPECTED, carried, duplicates, is_seed
@@ -374,17 +380,17 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
         "material": {
             "G_f": _key(
                 _number("a positive finite number in N/mm", lambda x: x > 0),
-                0.024,
+                G_F,
                 "fracture energy of the matrix layer G_f, N/mm",
             ),
             "f_t": _key(
                 _number("a positive finite number in MPa", lambda x: x > 0),
-                3.0,
+                F_T,
                 "tensile strength of the matrix f_t, MPa",
             ),
             "E_m": _key(
                 _number("a positive finite number in MPa", lambda x: x > 0),
-                30000.0,
+                E_M,
                 "Young's modulus of the matrix E_m, MPa",
             ),
             "E_a": _key(
@@ -905,7 +911,7 @@ def _cross_checks(
                     spec["name"] = "1A"
     material = values.get("material")
     if material is not None and material.get("E_a") is None and "E_m" in material:
-        if not carried(6.0 * material["E_m"]):
+        if not carried(AGGREGATE_TO_MATRIX * material["E_m"]):
             raise fail(
                 "material.E_m",
                 f"a modulus in MPa whose default E_a = 6 E_m is of {MAGNITUDE_TEXT} (or give E_a)",
@@ -959,7 +965,7 @@ def _test_defaults(
                 if raw.get(key) is not None and se[key] != SCHEMA["size_effect"][key].default:
                     raise fail(f"size_effect.{key}", "a key of test = 'bend' only", raw[key])
         if se["sizes"] is None:
-            se["sizes"] = (36.0, 72.0, 144.0) if bend else ("1A", "2A", "3A")
+            se["sizes"] = PAPER_DEPTHS if bend else SIZE_EFFECT_SPECIMENS
         else:
             kind = float if bend else str
             wrong = [v for v in se["sizes"] if not isinstance(v, kind)]

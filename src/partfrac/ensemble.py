@@ -114,13 +114,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
+from partfrac.analysis.bootstrap import BOOTSTRAP_METHOD, SizeEffectBootstrap, bootstrap_size_effect
 from partfrac.errors import PartfracError
+from partfrac.paper import AGGREGATE_TO_MATRIX, MAX_AGGREGATE
 from partfrac.validation import MAGNITUDE_TEXT, carried
 
 if TYPE_CHECKING:
-    from partfrac.analysis.size_effect import SizeEffectFit
     from partfrac.plots.ensemble_plots import SizeEffectSeries
 
 __all__ = [
@@ -205,13 +206,6 @@ _DASK_CONNECT_TIMEOUT_S = 30.0
 
 #: The quantities summarised per size and property set, with their units.
 QUANTITIES: dict[str, str] = {"sigma_N": "MPa", "u_at_peak": "mm", "dissipated_energy": "N·mm"}
-
-BOOTSTRAP_METHOD = (
-    "percentile bootstrap over realisations: the realisations of each size are resampled with "
-    "replacement (a seeded numpy Generator), the size effect law is refitted to every "
-    "resample, and the 2.5 and 97.5 percentiles of B and lambda0 over the resamples that "
-    "could be fitted (A > 0 and C > 0) are the 95 % interval"
-)
 
 
 # ---------------------------------------------------------------------------- errors
@@ -301,7 +295,7 @@ def _check_props(j: int, given: Any, source: str | None) -> dict[str, Any]:
         else:
             v = float(v)
         props[k] = v
-    if given.get("E_a") is None and not carried(6.0 * props["E_m"]):
+    if given.get("E_a") is None and not carried(AGGREGATE_TO_MATRIX * props["E_m"]):
         raise EnsembleCaseError(
             f"{key}.E_m",
             f"a modulus whose default E_a = 6 E_m is of {MAGNITUDE_TEXT} (or give E_a)",
@@ -414,7 +408,7 @@ class EnsembleCase:
     test: str = "tension"
     seeds: tuple[int, ...] | None = None
     seeding: str = "spawn"
-    d_a: float = 12.0
+    d_a: float = MAX_AGGREGATE
     f_u: float | None = None
     figures: bool = False
     n_resamples: int = 1000
@@ -433,7 +427,7 @@ class EnsembleCase:
             raise EnsembleCaseError(
                 "ensemble.sizes", "a non-empty list of paper specimen names", sizes, src
             )
-        from partfrac.geometry.gradation import PAPER_SPECIMENS
+        from partfrac.paper import PAPER_SPECIMENS
 
         names = []
         for i, s in enumerate(sizes):
@@ -1160,183 +1154,12 @@ def _run_dask(
 
 
 # ---------------------------------------------------------------------------- statistics
-@dataclass(frozen=True)
-class SizeEffectBootstrap:
-    """Percentile bootstrap of the size effect fit over realisations.
-
-    The realisations of each size are resampled with replacement (``n_resamples`` times,
-    with a seeded Generator), the law ``Y = A X + C`` is refitted to each resample exactly as
-    :func:`partfrac.analysis.size_effect.fit_size_effect` does, and the intervals are the
-    percentiles of B and λ₀ over the resamples with A > 0 and C > 0.
-
-    Attributes
-    ----------
-    n_resamples, n_valid
-        Resamples drawn, and those that could be fitted (A > 0, C > 0).
-    level
-        Confidence level of the intervals (0.95).
-    B, lambda0
-        B (dimensionless) and λ₀ (dimensionless, d₀/d_a) of every valid resample.
-    d_a, f_u
-        Reference size (mm) and strength (MPa) of the law.
-    """
-
-    n_resamples: int
-    n_valid: int
-    level: float
-    B: FloatArray
-    lambda0: FloatArray
-    d_a: float
-    f_u: float
-
-    def _ci(self, values: FloatArray) -> tuple[float, float]:
-        if values.size == 0:
-            return (math.nan, math.nan)
-        q = 50.0 * (1.0 - self.level)
-        lo, hi = np.percentile(values, [q, 100.0 - q])
-        return (float(lo), float(hi))
-
-    @property
-    def B_ci(self) -> tuple[float, float]:
-        """Percentile interval of B (dimensionless)."""
-        return self._ci(self.B)
-
-    @property
-    def lambda0_ci(self) -> tuple[float, float]:
-        """Percentile interval of λ₀ (dimensionless)."""
-        return self._ci(self.lambda0)
-
-    @property
-    def d0_ci(self) -> tuple[float, float]:
-        """Percentile interval of d₀ = λ₀ d_a, mm."""
-        lo, hi = self.lambda0_ci
-        return (lo * self.d_a, hi * self.d_a)
-
-    def band(self, d: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """Pointwise percentile band of the law σ_N(d) (MPa) at depths ``d`` (mm)."""
-        dd = np.asarray(d, dtype=np.float64).reshape(-1)
-        if self.B.size == 0:
-            nan = np.full(dd.shape, np.nan)
-            return nan, nan.copy()
-        curves = (self.B * self.f_u)[:, None] / np.sqrt(
-            1.0 + dd[None, :] / (self.lambda0 * self.d_a)[:, None]
-        )
-        q = 50.0 * (1.0 - self.level)
-        lo, hi = np.percentile(curves, [q, 100.0 - q], axis=0)
-        return lo, hi
-
-    def as_dict(self) -> dict[str, Any]:
-        """Plain numbers (for JSON)."""
-        return {
-            "method": BOOTSTRAP_METHOD,
-            "level": self.level,
-            "n_resamples": self.n_resamples,
-            "n_valid": self.n_valid,
-            "B_ci": list(self.B_ci),
-            "lambda0_ci": list(self.lambda0_ci),
-            "d0_ci": list(self.d0_ci),
-        }
-
-
-def _resample_indices(d: FloatArray, n: int, rng: np.random.Generator) -> NDArray[np.int64]:
-    """``(n, d.size)`` indices: each row resamples, with replacement, within each size."""
-    order = np.argsort(d, kind="stable")
-    sizes, start, count = np.unique(d[order], return_index=True, return_counts=True)
-    cols = []
-    for s, c in zip(start, count, strict=True):  # a few sizes
-        cols.append(order[s + rng.integers(0, c, size=(n, c))])
-    return np.concatenate(cols, axis=1).astype(np.int64)
-
-
-def _fit_rows(X: FloatArray, Y: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Slope A and intercept C of ``Y[i] = A X + C`` for every row (the formulas of
-    :func:`partfrac.analysis.size_effect.fit_size_effect`; X is the same in every row)."""
-    xm = X.mean()
-    sxx = ((X - xm) ** 2).sum()
-    ym = Y.mean(axis=1)
-    A = ((X - xm)[None, :] * (Y - ym[:, None])).sum(axis=1) / sxx
-    constant = np.all(Y == Y[:, :1], axis=1)
-    A = np.where(constant, 0.0, A)
-    C = np.where(constant, Y[:, 0], ym - A * xm)
-    return A, C
-
-
-def bootstrap_size_effect(
-    d: ArrayLike,
-    sigma_N: ArrayLike,
-    *,
-    d_a: float = 12.0,
-    f_u: float = 3.0,
-    n_resamples: int = 1000,
-    rng: np.random.Generator,
-    level: float = 0.95,
-) -> SizeEffectBootstrap:
-    """Percentile bootstrap intervals of B and λ₀ of the size effect law.
-
-    Parameters
-    ----------
-    d
-        Depth of each realisation, mm (a depth repeated for the realisations of one size).
-    sigma_N
-        Nominal strength of each realisation, MPa.
-    d_a
-        Maximum aggregate size, mm.
-    f_u
-        Reference strength, MPa.
-    n_resamples
-        Number of resamples (each resamples the realisations of every size with replacement,
-        keeping the number per size).
-    rng
-        The Generator of the resampling.
-    level
-        Confidence level in (0, 1).
-
-    Returns
-    -------
-    SizeEffectBootstrap
-        B and λ₀ of the resamples that could be fitted, their intervals and the band.
-
-    Raises
-    ------
-    ValueError
-        For inputs that :func:`partfrac.analysis.size_effect.fit_size_effect` refuses
-        (lengths, non-positive values, fewer than 2 sizes), or a bad ``n_resamples``/``level``.
-    """
-    from partfrac.analysis.size_effect import fit_size_effect
-
-    fit = fit_size_effect(d, sigma_N, d_a=d_a, f_u=f_u)  # checks the data (may raise)
-    if not (isinstance(n_resamples, int) and n_resamples >= 1):
-        raise ValueError(f"n_resamples: expected a positive integer, got {n_resamples!r}")
-    if not (0.0 < level < 1.0):
-        raise ValueError(f"level: expected a confidence level in (0, 1), got {level!r}")
-    idx = _resample_indices(fit.d, n_resamples, rng)
-    X = fit.d[idx[0]] / fit.d_a  # the same multiset of depths in every row, in the same order
-    Y = (fit.f_u / fit.sigma_N[idx]) ** 2
-    A, C = _fit_rows(X, Y)
-    ok = (A > 0) & (C > 0)
-    return SizeEffectBootstrap(
-        n_resamples=n_resamples,
-        n_valid=int(ok.sum()),
-        level=level,
-        B=C[ok] ** -0.5,
-        lambda0=C[ok] / A[ok],
-        d_a=fit.d_a,
-        f_u=fit.f_u,
-    )
-
-
-def _moments(values: FloatArray) -> dict[str, float | int]:
-    n = int(values.size)
-    mean = float(values.mean()) if n else math.nan
-    std = float(values.std(ddof=1)) if n > 1 else math.nan
-    return {"n": n, "mean": mean, "std": std, "cv": std / mean if mean else math.nan}
-
-
 def _group(
     case: EnsembleCase, j: int, records: Sequence[Mapping[str, Any]]
 ) -> tuple[dict[str, Any], SizeEffectSeries]:
     """Statistics by size and the fit of property set ``j``; also the plot series."""
-    from partfrac.analysis.size_effect import fit_size_effect
+    from partfrac.analysis.size_effect import size_effect_record
+    from partfrac.analysis.statistics import moments
     from partfrac.plots.ensemble_plots import SizeEffectSeries
 
     mine = [r for r in records if r["props_index"] == j and r["status"] == "completed"]
@@ -1347,30 +1170,21 @@ def _group(
         if of_size:
             entry["depth"] = float(of_size[0]["depth"])
         for q in QUANTITIES:
-            entry[q] = _moments(np.array([float(r[q]) for r in of_size], dtype=np.float64))
+            values = [float(r[q]) for r in of_size]
+            entry[q] = moments(values).as_dict(("n", "mean", "std", "cv"))
         stats[size] = entry
     d = np.array([r["depth"] for r in mine], dtype=np.float64)
     s = np.array([r["sigma_N"] for r in mine], dtype=np.float64)
     f_u = case.f_u_of(j)
-    keys = ("A", "C", "B", "lambda0", "d0")
-    fit_out: dict[str, Any] = {k: None for k in keys}
-    fit_out.update({f"{k}_stderr": None for k in keys})
-    fit_out.update({"r2": None, "n": int(d.size), "d_a": case.d_a, "f_u": f_u, "error": None})
+    record = size_effect_record(d, s, d_a=case.d_a, f_u=f_u)
+    fit_out: dict[str, Any] = record.as_dict()
     fit_out.update({"B_ci95": None, "lambda0_ci95": None, "d0_ci95": None, "bootstrap": None})
     label = ", ".join(
         f"{k} = {case.props[j][k]:g}" for k in ("G_f", "f_t") if case.props[j][k] is not None
     )
     series = SizeEffectSeries(label=f"p{j} ({label})", d=d, sigma_N=s)
-    fit: SizeEffectFit | None = None
-    try:
-        fit = fit_size_effect(d, s, d_a=case.d_a, f_u=f_u)
-    except ValueError as exc:  # fewer than 2 sizes, or no size effect (SizeEffectFitError)
-        fit_out["error"] = str(exc)
+    fit = record.fit
     if fit is not None:
-        for k in keys:
-            fit_out[k] = getattr(fit, k)
-            fit_out[f"{k}_stderr"] = getattr(fit, f"{k}_stderr")
-        fit_out["r2"] = fit.r2
         seed = case.root_seed if case.bootstrap_seed is None else case.bootstrap_seed
         boot = bootstrap_size_effect(
             d,
@@ -1732,7 +1546,7 @@ def run_size_effect(
     out_dir: str | os.PathLike[str],
     *,
     specimen_kwargs: Mapping[str, Any] | None = None,
-    d_a: float = 12.0,
+    d_a: float = MAX_AGGREGATE,
     f_u: float | None = None,
     workers: int | None = None,
     scheduler: str | None = None,

@@ -6,9 +6,11 @@ partfrac, and every other module takes the paper's numbers from here.
 * Table 1: :data:`PAPER_DIAMETERS` (mm), :data:`TABLE_1` (depth in mm and particle count of
   each size class per specimen), :data:`PAPER_SPECIMENS` (the length of each is L = 8d/3).
 * The strut model: :data:`BETA` (influence zone) and :data:`GAMMA` (particle segment).
-* The matrix: :data:`G_F` (N/mm), :data:`F_T` (MPa) and the beams' :data:`PROPERTY_SETS`.
+* The matrix: :data:`G_F` (N/mm), :data:`F_T` and :data:`E_M` (MPa), the aggregate's
+  modulus ratio :data:`AGGREGATE_TO_MATRIX` and the beams' :data:`PROPERTY_SETS`.
 * The direct-tension study: :data:`TENSION_RESULTS` (its printed numbers),
-  :data:`ELASTIC_STRAIN`, the run plans :data:`PAPER_RUNS` and :data:`QUICK_RUNS`.
+  :data:`ELASTIC_STRAIN`, the run plans :data:`PAPER_RUNS` and :data:`QUICK_RUNS` and
+  the sizes of a size effect study :data:`SIZE_EFFECT_SPECIMENS`.
 * The notched beams: :data:`PAPER_DEPTHS` (mm), :data:`SPAN_TO_DEPTH` (S/d),
   :data:`NOTCH_RATIO` (a₀/d), :data:`G_FACTOR` and :data:`G_PRIME_FACTOR` (g and g′ as
   printed), :data:`TABLE_2` and :data:`EXPERIMENTS` (G_f in N/mm, c_f in mm), the seeds of the
@@ -21,9 +23,11 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 __all__ = [
+    "AGGREGATE_TO_MATRIX",
     "BETA",
     "ELASTIC_STRAIN",
     "EXPERIMENTS",
+    "E_M",
     "F_T",
     "GAMMA",
     "G_F",
@@ -39,6 +43,7 @@ __all__ = [
     "PROPERTY_SETS",
     "QUICK_RUNS",
     "QUICK_SEEDS",
+    "SIZE_EFFECT_SPECIMENS",
     "SPAN_TO_DEPTH",
     "TABLE_1",
     "TABLE_2",
@@ -82,6 +87,9 @@ GAMMA = 0.9
 G_F = 0.024
 #: Tensile strength of the matrix, MPa (property sets 1 and 3; the direct-tension study).
 F_T = 3.0
+#: Young's modulus of the matrix, MPa, and that of the aggregate over it (E_a = 6 E_m).
+E_M = 30000.0
+AGGREGATE_TO_MATRIX = 6.0
 #: The beams' matrix property sets 1, 2, 3: (G_f in N/mm, f_t in MPa).
 PROPERTY_SETS: Mapping[int, tuple[float, float]] = MappingProxyType(
     {1: (0.024, 3.0), 2: (0.024, 1.5), 3: (0.24, 3.0)}
@@ -113,6 +121,8 @@ PAPER_RUNS: tuple[tuple[str, int], ...] = (
     ("3A", 0),
 )
 QUICK_RUNS: tuple[tuple[str, int], ...] = (("1A", 0), ("1B", 1), ("2A", 0), ("3A", 0))
+#: One specimen of each depth (36, 72, 144 mm): the sizes of a direct-tension size effect study.
+SIZE_EFFECT_SPECIMENS: tuple[str, ...] = ("1A", "2A", "3A")
 
 # --- the notched three-point-bend beams -------------------------------------------------
 #: The beams' depths, mm.

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from partfrac.errors import PartfracError
 from partfrac.geometry.work_estimate import SizeError, WorkEstimate, check_work, estimate_work
+from partfrac.paper import PAPER_DEPTHS, SIZE_EFFECT_SPECIMENS
 
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
@@ -144,14 +145,14 @@ def estimates(cfg: RunConfig) -> Iterator[tuple[str, WorkEstimate]]:
         if se.get("table") is not None:
             return
         if se["test"] == "bend":
-            for depth in se["sizes"] or (36.0, 72.0, 144.0):
+            for depth in se["sizes"] or PAPER_DEPTHS:
                 d = float(depth)
                 beam = {"span": se["span_to_depth"] * d}
                 yield "size_effect.sizes", _counted("size_effect.sizes", partial(_beam, d, beam))
         else:
             from partfrac.geometry import paper_gradation
 
-            for name in se["sizes"] or ("1A", "2A", "3A"):
+            for name in se["sizes"] or SIZE_EFFECT_SPECIMENS:
                 yield "size_effect.sizes", estimate_work(2, paper_gradation(name).n_particles)
 
 

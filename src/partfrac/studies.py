@@ -27,43 +27,32 @@ from partfrac.analysis.elastic import elastic_constants, elastic_summary
 from partfrac.analysis.gauges import GaugeReadings, gauge_strain
 from partfrac.analysis.peak import normalized_curve, post_peak_slope
 from partfrac.analysis.sections import eccentricity_history, section_forces
-from partfrac.analysis.size_effect import SizeEffectFit, SizeEffectFitError, fit_size_effect
+from partfrac.analysis.size_effect import SizeEffectFit, size_effect_record
 from partfrac.analysis.states import state_counts
+from partfrac.analysis.statistics import by_depth
 from partfrac.analysis.wall import wall_effect
 from partfrac.api import run
 from partfrac.geometry.gradation import PAPER_DIAMETERS, paper_gradation
 from partfrac.geometry.particles import Particles
 from partfrac.io.files import atomic_path, jsonable
+from partfrac.paper import (
+    ELASTIC_STRAIN,
+    F_T,
+    MAX_AGGREGATE,
+    PAPER_RUNS,
+    QUICK_RUNS,
+    SIZE_EFFECT_SPECIMENS,
+    TENSION_RESULTS,
+)
 from partfrac.plots import analysis_plots as aplots
 from partfrac.results.result import Result
 from partfrac.specimens.tension import Specimen, direct_tension
 
 __all__ = ["elastic_study", "paper_tension_study", "tension_size_effect"]
 
-#: The paper's numbers for the direct-tension study (text of Bažant et al. 1990).
-PAPER = {
-    "E": 33800.0,  # MPa
-    "nu": 0.37,
-    "sigma_x": 0.39,  # MPa
-    "eps_x": 0.1154e-4,
-    "eps_y": -0.4234e-5,
-    "nu_lattice": 1.0 / 3.0,
-}
-
-#: Specimens of the paper's Table 1 with the seed used for each.
-PAPER_RUNS: tuple[tuple[str, int], ...] = (
-    ("1A", 0),
-    ("1B", 1),
-    ("1C", 2),
-    ("1D", 3),
-    ("2A", 0),
-    ("2B", 1),
-    ("3A", 0),
-)
-QUICK_RUNS: tuple[tuple[str, int], ...] = (("1A", 0), ("1B", 1), ("2A", 0), ("3A", 0))
-
-#: Strain of the paper's elastic measurement: u = 0.004 mm over L = 384 mm (specimen 3A).
-ELASTIC_STRAIN = 0.004 / 384.0
+#: The paper's numbers for the direct-tension study (text of Bažant et al. 1990); the run
+#: plans PAPER_RUNS, QUICK_RUNS and ELASTIC_STRAIN are those of :mod:`partfrac.paper`.
+PAPER = TENSION_RESULTS
 
 
 # ---------------------------------------------------------------------------- files
@@ -150,22 +139,9 @@ def _run_record(name: str, size: str, seed: int, spec: Specimen, result: Result)
 
 
 def _by_size(records: Sequence[Mapping[str, Any]], key: str) -> dict[str, dict[str, float]]:
-    out: dict[str, dict[str, float]] = {}
-    depths = sorted({float(r["depth"]) for r in records})
-    for d in depths:
-        vals = np.array(
-            [
-                float(r[key])
-                for r in records
-                if float(r["depth"]) == d and r.get(key) is not None and np.isfinite(r[key])
-            ]
-        )
-        out[f"{d:g}"] = {
-            "n": int(vals.size),
-            "mean": float(vals.mean()) if vals.size else float("nan"),
-            "std": float(vals.std(ddof=1)) if vals.size > 1 else float("nan"),
-        }
-    return out
+    """n, mean and standard deviation of ``key`` per depth (finite values only)."""
+    stats = by_depth(records, key, finite_only=True)
+    return {d: m.as_dict(("n", "mean", "std")) for d, m in stats.items()}
 
 
 def _fit_and_write(
@@ -179,22 +155,10 @@ def _fit_and_write(
     """Fit the size effect law to the runs, write fit.json and the three figures."""
     d = np.array([r["depth"] for r in records], dtype=np.float64)
     s = np.array([r["sigma_N"] for r in records], dtype=np.float64)
-    keys = ("A", "C", "B", "lambda0", "d0")
-    data: dict[str, Any] = {k: None for k in keys}
-    data.update({f"{k}_stderr": None for k in keys})
-    data.update({"r2": None, "n": int(d.size), "d_a": d_a, "f_u": f_u, "error": None})
-    fit: SizeEffectFit | None = None
-    try:
-        fit = fit_size_effect(d, s, d_a=d_a, f_u=f_u)
-    except SizeEffectFitError as exc:
-        data["error"] = str(exc)
-    except ValueError as exc:  # fewer than 2 sizes
-        data["error"] = str(exc)
+    record = size_effect_record(d, s, d_a=d_a, f_u=f_u)
+    data: dict[str, Any] = record.as_dict()
+    fit = record.fit
     if fit is not None:
-        for k in keys:
-            data[k] = getattr(fit, k)
-            data[f"{k}_stderr"] = getattr(fit, f"{k}_stderr")
-        data["r2"] = fit.r2
         data["cov_AC"] = fit.cov_AC
     data["sigma_N_by_size"] = _by_size(records, "sigma_N")
     data["post_peak_slope_by_size"] = _by_size(records, "post_peak_slope")
@@ -215,7 +179,7 @@ def tension_size_effect(
     out_dir: str | os.PathLike[str],
     *,
     specimen_kwargs: Mapping[str, Any] | None = None,
-    d_a: float = 12.0,
+    d_a: float = MAX_AGGREGATE,
     f_u: float | None = None,
     **run_kwargs: Any,
 ) -> dict[str, Any]:
@@ -508,10 +472,10 @@ def paper_tension_study(
         f"{n}, d = {specs[n].particles.box.depth:g} mm": normalized_curve(
             results[n].u, results[n].P
         )
-        for n in ("1A", "2A", "3A")
+        for n in SIZE_EFFECT_SPECIMENS
         if n in results
     }
-    fit_data, fit = _fit_and_write(records, curves, out / "size_effect", d_a=12.0, f_u=3.0)
+    fit_data, fit = _fit_and_write(records, curves, out / "size_effect", d_a=MAX_AGGREGATE, f_u=F_T)
 
     # elastic constants (Fig. 11)
     el = elastic_study(_elastic[0], _elastic[1], out / "elastic")

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 import partfrac
+from partfrac.analysis.bootstrap import resample_indices
 from partfrac.analysis.size_effect import fit_size_effect, size_effect_law
 from partfrac.ensemble import (
     EnsembleCase,
     EnsembleCaseError,
     _Fault,
     _group,
-    _resample_indices,
     add_arguments,
     bootstrap_size_effect,
     load_case,
@@ -343,7 +343,7 @@ def test_bootstrap_equals_refitting_each_resample() -> None:
     """The vectorised refit equals fit_size_effect on every resample (the oracle)."""
     d, s = _law_data(np.random.default_rng(1))
     boot = bootstrap_size_effect(d, s, n_resamples=64, rng=np.random.default_rng(2))
-    idx = _resample_indices(d, 64, np.random.default_rng(2))
+    idx = resample_indices(d, 64, np.random.default_rng(2))
     B, lam = [], []
     for row in idx:
         assert np.array_equal(np.sort(d[row]), d)  # resampled within each size

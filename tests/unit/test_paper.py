@@ -16,6 +16,7 @@ def test_table_1_sizes_and_counts() -> None:
     assert paper.PAPER_DIAMETERS == (12.0, 8.0, 5.0, 3.0, 1.0)
     assert paper.MAX_AGGREGATE == max(paper.PAPER_DIAMETERS)
     assert paper.PAPER_SPECIMENS == ("1A", "1B", "1C", "1D", "2A", "2B", "3A")
+    assert [paper.TABLE_1[n][0] for n in paper.SIZE_EFFECT_SPECIMENS] == list(paper.PAPER_DEPTHS)
     totals = {name: sum(counts) for name, (_, counts) in paper.TABLE_1.items()}
     assert totals == {"1A": 135, "1B": 135, "1C": 135, "1D": 135, "2A": 546, "2B": 546,
                       "3A": 2196}  # fmt: skip
@@ -30,6 +31,7 @@ def test_material_and_beams() -> None:
     """Property sets 1-3, S/d = 8/3, a0/d = 1/6, g = 6.07 and g' = 35.2, Table 2."""
     assert dict(paper.PROPERTY_SETS) == {1: (0.024, 3.0), 2: (0.024, 1.5), 3: (0.24, 3.0)}
     assert (paper.G_F, paper.F_T) == paper.PROPERTY_SETS[1]
+    assert (paper.E_M, paper.AGGREGATE_TO_MATRIX * paper.E_M) == (30000.0, 180000.0)
     assert (paper.BETA, paper.GAMMA) == (1.65, 0.9)
     assert paper.PAPER_DEPTHS == (36.0, 72.0, 144.0)
     assert paper.SPAN_TO_DEPTH == 8.0 / 3.0 and paper.NOTCH_RATIO == 1.0 / 6.0
@@ -58,6 +60,14 @@ def test_everyone_takes_the_values_from_paper() -> None:
     assert studies.ELASTIC_STRAIN is bend_studies.ELASTIC_STRAIN is paper.ELASTIC_STRAIN
     assert studies.PAPER is paper.TENSION_RESULTS
     assert gradation.PAPER_SPECIMENS is paper.PAPER_SPECIMENS
+    from partfrac.material.law import Matrix
+
+    assert (Matrix().G_f, Matrix().f_t, Matrix().E_m, Matrix().E_a) == (
+        0.024,
+        3.0,
+        30000.0,
+        180000.0,
+    )
     assert fracture.PAPER_G is paper.G_FACTOR and fracture.PAPER_G_PRIME is paper.G_PRIME_FACTOR
 
 

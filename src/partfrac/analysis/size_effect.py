@@ -19,11 +19,13 @@ import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from partfrac.errors import PartfracError
+from partfrac.paper import F_T, MAX_AGGREGATE
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -31,11 +33,13 @@ IntArray = NDArray[np.int64]
 __all__ = [
     "SizeEffectFit",
     "SizeEffectFitError",
+    "SizeEffectRecord",
     "SizeTableError",
     "TABLE_MAX_BYTES",
     "fit_size_effect",
     "read_size_table",
     "size_effect_law",
+    "size_effect_record",
 ]
 
 
@@ -165,7 +169,7 @@ def _positive_scalar(name: str, value: float, unit: str) -> float:
     return float(value)
 
 
-def size_effect_law(d: ArrayLike, B: float, d0: float, f_u: float = 3.0) -> FloatArray:
+def size_effect_law(d: ArrayLike, B: float, d0: float, f_u: float = F_T) -> FloatArray:
     """σ_N = B f_u / √(1 + d/d₀), MPa (Eq. 10).
 
     Parameters
@@ -187,7 +191,7 @@ def size_effect_law(d: ArrayLike, B: float, d0: float, f_u: float = 3.0) -> Floa
 
 
 def fit_size_effect(
-    d: ArrayLike, sigma_N: ArrayLike, *, d_a: float = 12.0, f_u: float = 3.0
+    d: ArrayLike, sigma_N: ArrayLike, *, d_a: float = MAX_AGGREGATE, f_u: float = F_T
 ) -> SizeEffectFit:
     """Fit the size effect law to nominal strengths by the linear regression Y = A X + C.
 
@@ -374,3 +378,91 @@ def _size_rows(p: Path, lines: list[tuple[int, str]]) -> tuple[FloatArray, Float
                 )
             out[name].append(value)
     return np.asarray(out["d"]), np.asarray(out["sigma_N"])
+
+
+#: The fitted quantities of a size effect record, each with its standard error.
+RECORD_KEYS: tuple[str, ...] = ("A", "C", "B", "lambda0", "d0")
+
+
+@dataclass(frozen=True)
+class SizeEffectRecord:
+    """The size effect law fitted to a study's runs, or why it could not be.
+
+    Attributes
+    ----------
+    n
+        Number of (d, σ_N) points given.
+    d_a, f_u
+        Maximum aggregate size (mm) and reference strength (MPa) of the law, as given.
+    fit
+        The fit, or None when it could not be made (then ``error`` says why).
+    error
+        The message of the refusal (fewer than 2 sizes, non-positive data, no size effect),
+        or None when ``fit`` is set.
+    """
+
+    n: int
+    d_a: float
+    f_u: float
+    fit: SizeEffectFit | None
+    error: str | None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The fields of a study's ``fit.json`` that describe the fit, in their order.
+
+        Returns
+        -------
+        dict
+            ``A``, ``C``, ``B``, ``lambda0``, ``d0`` (A, C, B, λ₀ dimensionless, d₀ mm), then
+            their ``*_stderr``, ``r2``, ``n``, ``d_a`` (mm), ``f_u`` (MPa) and ``error``; the
+            fitted values are None when there is no fit. The covariance ``cov_AC``, the
+            bootstrap and the study's own fields are the caller's.
+        """
+        fit = self.fit
+        out: dict[str, Any] = {k: None if fit is None else getattr(fit, k) for k in RECORD_KEYS}
+        out.update(
+            {
+                f"{k}_stderr": None if fit is None else getattr(fit, f"{k}_stderr")
+                for k in RECORD_KEYS
+            }
+        )
+        out.update(
+            {
+                "r2": None if fit is None else fit.r2,
+                "n": self.n,
+                "d_a": self.d_a,
+                "f_u": self.f_u,
+                "error": self.error,
+            }
+        )
+        return out
+
+
+def size_effect_record(
+    d: ArrayLike, sigma_N: ArrayLike, *, d_a: float, f_u: float
+) -> SizeEffectRecord:
+    """Fit the size effect law to a study's runs, keeping the refusal instead of raising.
+
+    Parameters
+    ----------
+    d
+        Depth of each run, mm.
+    sigma_N
+        Nominal strength of each run, MPa.
+    d_a
+        Maximum aggregate size, mm.
+    f_u
+        Reference strength, MPa.
+
+    Returns
+    -------
+    SizeEffectRecord
+        The fit of :func:`fit_size_effect`, or the message of the ``ValueError`` (including
+        :class:`SizeEffectFitError`) it raised.
+    """
+    d_arr = np.asarray(d, dtype=np.float64)
+    try:
+        fit = fit_size_effect(d_arr, sigma_N, d_a=d_a, f_u=f_u)
+    except ValueError as exc:  # fewer than 2 sizes, bad data, or no size effect
+        return SizeEffectRecord(n=int(d_arr.size), d_a=d_a, f_u=f_u, fit=None, error=str(exc))
+    return SizeEffectRecord(n=int(d_arr.size), d_a=d_a, f_u=f_u, fit=fit, error=None)

@@ -40,6 +40,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from partfrac.paper import AGGREGATE_TO_MATRIX, E_M, F_T, G_F
 from partfrac.validation import MAGNITUDE_TEXT, carried
 
 FloatArray = NDArray[np.float64]
@@ -81,10 +82,10 @@ class Matrix:
     ``2 G_f / f_t``, the strut stiffnesses, strengths and energies) are finite normal numbers.
     """
 
-    G_f: float = 0.024
-    f_t: float = 3.0
-    E_m: float = 30000.0
-    E_a: float = 180000.0
+    G_f: float = G_F
+    f_t: float = F_T
+    E_m: float = E_M
+    E_a: float = AGGREGATE_TO_MATRIX * E_M
     unloading: str = "parallel"
 
     def __post_init__(self) -> None:

@@ -24,7 +24,7 @@ from partfrac.geometry.gradation import Gradation
 from partfrac.geometry.packing import PackingError
 from partfrac.loading.bending import three_point_bend as _three_point_bend
 from partfrac.material.law import Matrix
-from partfrac.paper import BETA, F_T, G_F, GAMMA, PROPERTY_SETS
+from partfrac.paper import AGGREGATE_TO_MATRIX, BETA, E_M, F_T, G_F, GAMMA, PROPERTY_SETS
 from partfrac.specimens.tension import Specimen
 from partfrac.validation import check_seed_argument
 
@@ -107,7 +107,7 @@ def three_point_bend(
     truss_spacing: float | None = None,
     G_f: float | None = None,
     f_t: float | None = None,
-    E_m: float = 30000.0,
+    E_m: float = E_M,
     E_a: float | None = None,
     unloading: str = "parallel",
     beta: float = BETA,
@@ -162,7 +162,7 @@ def three_point_bend(
     base = PROPERTY_SETS[props] if props is not None else (G_F, F_T)
     G_f = base[0] if G_f is None else float(G_f)
     f_t = base[1] if f_t is None else float(f_t)
-    E_a = 6.0 * E_m if E_a is None else E_a
+    E_a = AGGREGATE_TO_MATRIX * E_m if E_a is None else E_a
     material = Matrix(G_f=G_f, f_t=f_t, E_m=E_m, E_a=E_a, unloading=unloading)
     S = 8.0 * d / 3.0 if span is None else float(span)
     o = d / 12.0 if overhang is None else float(overhang)

@@ -19,7 +19,7 @@ from partfrac.geometry import (
 from partfrac.loading.problem import Problem
 from partfrac.loading.tension import direct_tension as _direct_tension
 from partfrac.material.law import Matrix
-from partfrac.paper import BETA, F_T, G_F, GAMMA
+from partfrac.paper import AGGREGATE_TO_MATRIX, BETA, E_M, F_T, G_F, GAMMA
 from partfrac.validation import check_seed_argument
 
 
@@ -42,7 +42,7 @@ def direct_tension(
     length: float | None = None,
     G_f: float = G_F,
     f_t: float = F_T,
-    E_m: float = 30000.0,
+    E_m: float = E_M,
     E_a: float | None = None,
     unloading: str = "parallel",
     beta: float = BETA,
@@ -105,7 +105,7 @@ def direct_tension(
         default uses.
     """
     check_seed_argument(seed)
-    E_a = 6.0 * E_m if E_a is None else E_a
+    E_a = AGGREGATE_TO_MATRIX * E_m if E_a is None else E_a
     material = Matrix(G_f=G_f, f_t=f_t, E_m=E_m, E_a=E_a, unloading=unloading)
     packed = particles is None
     if particles is None:
