@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from partfrac.errors import PartfracError
+from partfrac.validation import ascii_int_argument
 
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
@@ -168,23 +169,11 @@ def _real(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
-def _integer(text: str) -> int:
-    """An integer in ASCII digits (``--dim``, ``--props``: their choices are checked after)."""
-    from partfrac.validation import ascii_int
-
-    try:
-        return ascii_int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer in ASCII digits, got {text!r}"
-        ) from None
-
-
 # ---------------------------------------------------------------------------- parser pieces
 def _add_dim(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument(
         "--dim",
-        type=_integer,
+        type=ascii_int_argument,
         choices=[2, 3],
         default=None,
         help="2 (circles in an L x d rectangle) or 3 (spheres in an L x d x d prism, the 2D "
@@ -602,7 +591,7 @@ def _add_beam(p: argparse.ArgumentParser) -> None:
     )
     beam.add_argument(
         "--props",
-        type=_integer,
+        type=ascii_int_argument,
         choices=[1, 2, 3],
         default=1,
         help="the paper's matrix property set: 1 (G_f = 0.024 N/mm, f_t = 3 MPa), 2 (0.024, "
@@ -720,7 +709,7 @@ def _add_bend_study(p: argparse.ArgumentParser) -> None:
     bend = p.add_argument_group("notched beams (--test bend)")
     bend.add_argument(
         "--props",
-        type=_integer,
+        type=ascii_int_argument,
         choices=[1, 2, 3],
         default=None,
         help="the paper's matrix property set 1, 2 or 3 (default 1); --Gf/--ft override it",

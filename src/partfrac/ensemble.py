@@ -117,7 +117,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from partfrac.errors import PartfracError
-from partfrac.validation import MAGNITUDE_TEXT, carried
+from partfrac.validation import MAGNITUDE_TEXT, ascii_int_argument, carried
 
 if TYPE_CHECKING:
     from partfrac.analysis.size_effect import SizeEffectFit
@@ -1850,16 +1850,6 @@ def _write_summary(
 
 
 # ---------------------------------------------------------------------------- command line
-def _int_arg(text: str) -> int:
-    """An integer flag in ASCII digits (its range is checked by :func:`check_engine`)."""
-    from partfrac.validation import ascii_int
-
-    try:
-        return ascii_int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer in ASCII digits, got {text!r}"
-        ) from None
 
 
 def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
@@ -1867,7 +1857,7 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     eng = parser.add_argument_group("parallel runs")
     eng.add_argument(
         "--workers",
-        type=_int_arg,
+        type=ascii_int_argument,
         default=None,
         metavar="N",
         help="processes of the local pool (default: the number of CPUs); 1 runs in this process",
@@ -1881,7 +1871,7 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     )
     eng.add_argument(
         "--retries",
-        type=_int_arg,
+        type=ascii_int_argument,
         default=1,
         metavar="N",
         help="reruns of a realisation whose worker died or that raised (default 1)",

@@ -97,6 +97,19 @@ def ascii_int(text: str) -> int:
     return int(text)
 
 
+def ascii_int_argument(text: str) -> int:
+    """:func:`ascii_int` as an :mod:`argparse` type: an integer flag in ASCII digits (its range
+    is checked by the command)."""
+    import argparse
+
+    try:
+        return ascii_int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer in ASCII digits, got {text!r}"
+        ) from None
+
+
 def carried(x: float) -> bool:
     """Whether the finite number ``x`` is 0 or of magnitude in ``[1e-30, 1e30]``."""
     return math.isfinite(x) and (x == 0 or MAGNITUDE_MIN <= abs(x) <= MAGNITUDE_MAX)
