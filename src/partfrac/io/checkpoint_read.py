@@ -45,6 +45,7 @@ from partfrac.io.safe_npz import NpzError, array_digest, load_npz
 from partfrac.loading.problem import Problem
 from partfrac.results.history import STEP_COLUMNS, History, Snapshot
 from partfrac.solvers.events import DriverState
+from partfrac.solvers.snapshots import SnapshotKeeper
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -486,19 +487,22 @@ def read_checkpoint(path: str | os.PathLike[str], problem: Problem | None = None
         _changes=[changes] if changes.size else [],
         gauges=tuple(columns[len(STEP_COLUMNS) :]),
     )
-    keeper = _keeper(sinfo["limit"])
-    keeper.stride = sinfo["stride"]
     if "files" in sinfo:
         kept = _stored_snapshots(p, sinfo["files"])
     else:
         kept = _snapshots(p, arrays, "kept", sinfo["kept"])
-    keeper.kept = {s.step: s for s in kept}
-    if len(keeper.kept) != sinfo["kept"]:
+    by_step = {s.step: s for s in kept}
+    if len(by_step) != sinfo["kept"]:
         raise CheckpointError(f"{p}: two kept snapshots are of the same step")
     peak = _snapshots(p, arrays, "peak", int(sinfo["peak"]))
     last = _snapshots(p, arrays, "last", int(sinfo["last"]))
-    keeper.peak = peak[0] if peak else None
-    keeper.last = last[0] if last else None
+    keeper = SnapshotKeeper.from_state(
+        limit=sinfo["limit"],
+        stride=sinfo["stride"],
+        kept=by_step,
+        peak=peak[0] if peak else None,
+        last=last[0] if last else None,
+    )
     if hinfo["has_snapshots"]:
         history.snapshots = keeper.collect()
     state = DriverState(history=history, snapshots=keeper, **kwargs)
@@ -511,13 +515,6 @@ def read_checkpoint(path: str | os.PathLike[str], problem: Problem | None = None
     if problem is not None:
         ck.check(problem)
     return ck
-
-
-def _keeper(limit: int) -> Any:
-    """An empty snapshot keeper of the driver (the class is private to the driver module)."""
-    from partfrac.solvers import events
-
-    return events._SnapshotKeeper(limit)
 
 
 def _check_sizes(p: Path, state: DriverState, problem: Problem | None) -> None:

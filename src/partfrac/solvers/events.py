@@ -67,6 +67,7 @@ from partfrac.solvers.linear import (
     whitening,
 )
 from partfrac.solvers.records import History, Snapshot, StrutState
+from partfrac.solvers.snapshots import SnapshotKeeper
 from partfrac.solvers.tangent import (
     GHOST,
     BaseSystem,
@@ -309,7 +310,7 @@ def _states(law: StrutLaw, kappa: FloatArray, branch: NDArray[np.int8]) -> NDArr
     ).astype(np.int8)
 
 
-def _stop_requested(checkpoint: Callable[[DriverState], None]) -> bool:
+def stop_requested(checkpoint: Callable[[DriverState], None]) -> bool:
     """Whether the ``checkpoint`` hook asks the run to stop after this step: a hook with a
     ``stop_requested()`` method (e.g. :class:`partfrac.run_signals.StopAtStep`) is asked
     after every step, and called at once with the state when it answers true; it is then
@@ -1503,7 +1504,7 @@ class EventDriver:
             last_soft=np.zeros(m, dtype=bool),
             states=np.zeros(m, dtype=np.int8),
             history=History(n_struts=m, gauges=tuple(self.problem.gauges)),
-            snapshots=_SnapshotKeeper(self.options.snapshot_limit),
+            snapshots=SnapshotKeeper(self.options.snapshot_limit),
         )
         delta = self.B @ st.u
         P = law.force(delta, st.kappa)
@@ -1634,7 +1635,7 @@ class EventDriver:
             and resume.s_ref is not None
             and isinstance(self.tangent, LowRankTangent)
         ):
-            _restore_lowrank(self.tangent, resume)
+            restore_lowrank(self.tangent, resume)
         if resume is not None:  # the LCP face factors of the saved run
             self.faces.load(
                 resume.face_key.tobytes(), resume.face_ids, resume.face_marks, resume.face_ap
@@ -1961,13 +1962,13 @@ class EventDriver:
             if self._stopped(st, step, load, kappa, drive_control):
                 break
             if checkpoint is not None and (
-                step % max(int(checkpoint_every), 1) == 0 or _stop_requested(checkpoint)
+                step % max(int(checkpoint_every), 1) == 0 or stop_requested(checkpoint)
             ):
                 self._sync_counters(st)
                 checkpoint(st)
 
 
-def _restore_lowrank(tangent: LowRankTangent, resume: DriverState) -> None:
+def restore_lowrank(tangent: LowRankTangent, resume: DriverState) -> None:
     """Rebuild the low-rank tangent a checkpoint saved (``DriverState.s_ref`` and after)."""
     assert resume.s_ref is not None
     tangent.restore(
@@ -2002,7 +2003,7 @@ class DriverState:
     last_soft: NDArray[np.bool_]
     states: NDArray[np.int8]
     history: History
-    snapshots: _SnapshotKeeper
+    snapshots: SnapshotKeeper
     lam: float = 0.0
     load: float = 0.0
     W: float = 0.0  # external work along the path, N·mm
@@ -2073,36 +2074,3 @@ class DriverState:
     face_ids: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     face_marks: FloatArray = field(default_factory=lambda: np.zeros(0))
     face_ap: FloatArray = field(default_factory=lambda: np.zeros(0))
-
-
-class _SnapshotKeeper:
-    """Keeps at most ``limit`` evenly spaced snapshots (doubling the stride when full), plus the
-    peak and the last step. Snapshots are built lazily, only when kept."""
-
-    def __init__(self, limit: int) -> None:
-        self.limit = max(int(limit), 2)
-        self.stride = 1
-        self.kept: dict[int, Snapshot] = {}
-        self.peak: Snapshot | None = None
-        self.last: Snapshot | None = None
-
-    def offer(self, step: int, make: object) -> None:
-        if step % self.stride:
-            return
-        self.kept[step] = make()  # type: ignore[operator]
-        if len(self.kept) > self.limit:
-            self.stride *= 2
-            self.kept = {s: v for s, v in self.kept.items() if s % self.stride == 0}
-
-    def set_peak(self, snap: Snapshot) -> None:
-        self.peak = snap
-
-    def set_last(self, snap: Snapshot) -> None:
-        self.last = snap
-
-    def collect(self) -> list[Snapshot]:
-        out = dict(self.kept)
-        for extra in (self.peak, self.last):
-            if extra is not None:
-                out[extra.step] = extra
-        return [out[s] for s in sorted(out)]

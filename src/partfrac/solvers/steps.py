@@ -68,8 +68,8 @@ from partfrac.solvers.events import (
     EventDriver,
     RunOutcome,
     SolverOptions,
-    _restore_lowrank,
-    _stop_requested,
+    restore_lowrank,
+    stop_requested,
 )
 from partfrac.solvers.linear import (
     Factor,
@@ -231,7 +231,7 @@ class StepDriver(EventDriver):
             if resume.step_k.size:
                 self.solver.restore(resume.step_k)
             if resume.s_ref is not None:
-                _restore_lowrank(self._burst_tangent(), resume)
+                restore_lowrank(self._burst_tangent(), resume)
         return super().run(
             resume=resume, on_step=on_step, checkpoint=checkpoint, checkpoint_every=checkpoint_every
         )
@@ -527,7 +527,7 @@ class StepDriver(EventDriver):
             if self._stopped(st, step, load, kappa, True):
                 break
             if checkpoint is not None and (
-                step % max(int(checkpoint_every), 1) == 0 or _stop_requested(checkpoint)
+                step % max(int(checkpoint_every), 1) == 0 or stop_requested(checkpoint)
             ):
                 self._sync_counters(st)
                 checkpoint(st)
