@@ -798,9 +798,10 @@ def _attempt(task: _Task) -> dict[str, Any]:
     from partfrac.api import run
     from partfrac.io.done_marker import write_done
     from partfrac.io.particles_csv import write_particles_csv
-    from partfrac.io.run_files import write_curve_csv, write_run, write_summary_json
+    from partfrac.io.run_files import write_curve_csv, write_summary_json
+    from partfrac.run_writer import write_run_files
     from partfrac.specimens.tension import direct_tension
-    from partfrac.studies import _run_record
+    from partfrac.studies import run_record
 
     r = task.realisation
     out = Path(task.out_dir)
@@ -823,13 +824,15 @@ def _attempt(task: _Task) -> dict[str, Any]:
             result = run(spec, **task.control)
             summary = result.summary()
             if task.figures:
-                files = sorted(p.name for p in write_run(tmp, result, spec.particles).values())
+                files = sorted(
+                    p.name for p in write_run_files(tmp, result, spec.particles).values()
+                )
             else:
                 write_curve_csv(tmp / "curve.csv", result)
                 write_summary_json(tmp / "summary.json", result)
                 write_particles_csv(tmp / "particles.csv", spec.particles)
                 files = ["curve.csv", "particles.csv", "summary.json"]
-            record = _run_record(r.name, r.size, r.seed, spec, result)  # as the studies
+            record = run_record(r.name, r.size, r.seed, spec, result)  # as the studies
             record.update(
                 {
                     "index": r.index,
@@ -1691,7 +1694,7 @@ def run_size_effect(
         are left out of the fit.
     """
     from partfrac.analysis.peak import normalized_curve
-    from partfrac.studies import _fit_and_write
+    from partfrac.studies import fit_and_write
 
     props = dict(specimen_kwargs or {})
     case = EnsembleCase(
@@ -1723,7 +1726,7 @@ def run_size_effect(
         u, P = table[:, names.index("u")], table[:, names.index("P")]
         label = f"{size} (seed {first['seed']}), d = {first['depth']:g} mm"
         curves[label] = normalized_curve(u, P)
-    data, _ = _fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))
+    data, _ = fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))
     data["n_failed"] = summary.n_failed
     data["failed"] = [dict(f) for f in summary.failed]
     return data

@@ -79,14 +79,14 @@ def _write_json(path: Path, data: Any) -> Path:
 
 
 def _write_run_files(run_dir: Path, result: Result, particles: Particles) -> list[str]:
-    """The run's files via :func:`partfrac.io.run_files.write_run`; if that module (or the
+    """The run's files via :func:`partfrac.run_writer.write_run_files`; if that module (or the
     plots it draws) is not available, ``curve.csv`` and ``summary.json`` only."""
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
-        from partfrac.io.run_files import write_run
+        from partfrac.run_writer import write_run_files
 
-        return sorted(p.name for p in write_run(run_dir, result, particles).values())
-    except ImportError:  # TODO: drop the fallback once partfrac.io.run_files (and the figures
+        return sorted(p.name for p in write_run_files(run_dir, result, particles).values())
+    except ImportError:  # TODO: drop the fallback once partfrac.run_writer (and the figures
         pass  # it draws) are always there
     h = result.history
     names = ["u", "P", *(k for k in h.rows if k not in ("u", "P"))]
@@ -120,7 +120,30 @@ def _plot_cracks(result: Result, path: Path, step: int, particles: Particles) ->
 
 
 # ---------------------------------------------------------------------------- runs
-def _run_record(name: str, size: str, seed: int, spec: Specimen, result: Result) -> dict[str, Any]:
+def run_record(name: str, size: str, seed: int, spec: Specimen, result: Result) -> dict[str, Any]:
+    """The record of one run of a size-effect study (a row of its ``runs.csv``).
+
+    Parameters
+    ----------
+    name
+        The run's name (its folder under the study).
+    size
+        The size label (a Table 1 size letter or a depth).
+    seed
+        The packing seed.
+    spec
+        The specimen run; its depth and length (mm) are taken from its description.
+    result
+        The finished run.
+
+    Returns
+    -------
+    dict
+        ``name``, ``size``, ``seed``, ``depth``, ``length`` (mm), ``peak_load`` (N),
+        ``sigma_N`` (MPa), ``u_at_peak`` (mm), ``status``, the counts, the largest
+        ``energy_balance_error``, ``wall_time_s`` and ``post_peak_slope`` (with
+        ``post_peak_slope_error`` when it cannot be measured).
+    """
     rec: dict[str, Any] = {
         "name": name,
         "size": size,
@@ -168,7 +191,7 @@ def _by_size(records: Sequence[Mapping[str, Any]], key: str) -> dict[str, dict[s
     return out
 
 
-def _fit_and_write(
+def fit_and_write(
     records: Sequence[Mapping[str, Any]],
     curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
     out: Path,
@@ -176,7 +199,27 @@ def _fit_and_write(
     d_a: float,
     f_u: float,
 ) -> tuple[dict[str, Any], SizeEffectFit | None]:
-    """Fit the size effect law to the runs, write fit.json and the three figures."""
+    """Fit the size effect law to the runs, write ``fit.json`` and the three figures.
+
+    Parameters
+    ----------
+    records
+        The runs' records (:func:`run_record`): ``depth`` (mm) and ``sigma_N`` (MPa) are fitted.
+    curves
+        Each run's load-displacement curve by name, ``(u, P)`` in mm and N.
+    out
+        Folder of ``fit.json`` and the figures.
+    d_a
+        Maximum aggregate size of the fit (mm).
+    f_u
+        Strength of the fit (MPa).
+
+    Returns
+    -------
+    tuple
+        The content of ``fit.json`` and the fit (``None`` when it failed: ``fit.json`` then
+        says why in ``error``).
+    """
     d = np.array([r["depth"] for r in records], dtype=np.float64)
     s = np.array([r["sigma_N"] for r in records], dtype=np.float64)
     keys = ("A", "C", "B", "lambda0", "d0")
@@ -261,7 +304,7 @@ def tension_size_effect(
             name = f"{size}_seed{seed}"
             spec = direct_tension(size, seed=seed, **skw)
             result = run(spec, **run_kwargs)
-            rec = _run_record(name, str(size), int(seed), spec, result)
+            rec = run_record(name, str(size), int(seed), spec, result)
             rec["dir"] = name
             rec["files"] = _write_run_files(out / name, result, spec.particles)
             records.append(rec)
@@ -270,7 +313,7 @@ def tension_size_effect(
                 curves[f"{size} (seed {seed}), d = {rec['depth']:g} mm"] = normalized_curve(
                     result.u, result.P
                 )
-    data, _ = _fit_and_write(records, curves, out, d_a=d_a, f_u=f_u)
+    data, _ = fit_and_write(records, curves, out, d_a=d_a, f_u=f_u)
     return data
 
 
@@ -491,7 +534,7 @@ def paper_tension_study(
     for name, seed in plan:
         spec = direct_tension(name, seed=seed)
         result = run(spec)
-        rec = _run_record(name, name[0], seed, spec, result)
+        rec = run_record(name, name[0], seed, spec, result)
         rec["dir"] = f"runs/{name}"
         rec["files"] = _write_run_files(runs_dir / name, result, spec.particles)
         _plot_cracks(result, runs_dir / name / "cracks_last.png", -1, spec.particles)
@@ -508,7 +551,7 @@ def paper_tension_study(
         for n in ("1A", "2A", "3A")
         if n in results
     }
-    fit_data, fit = _fit_and_write(records, curves, out / "size_effect", d_a=12.0, f_u=3.0)
+    fit_data, fit = fit_and_write(records, curves, out / "size_effect", d_a=12.0, f_u=3.0)
 
     # elastic constants (Fig. 11)
     el = elastic_study(_elastic[0], _elastic[1], out / "elastic")
