@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 
 import partfrac
-from partfrac.io.run_files import write_run
 
 
 def main() -> None:
@@ -24,7 +23,7 @@ def main() -> None:
 
     specimen = partfrac.direct_tension(args.specimen, seed=args.seed)
     result = partfrac.run(specimen, stop_fraction=0.1)
-    write_run(args.out, result, specimen.particles)
+    partfrac.write_run_files(args.out, result, specimen.particles)
 
     s = result.summary()
     print(f"{specimen.name}: {s['n_particles']} particles, {s['n_struts']} struts, {s['status']}")

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 
 import partfrac
-from partfrac.io.run_files import write_run
 from partfrac.specimens.bending import three_point_bend
 
 
@@ -27,7 +26,7 @@ def main() -> None:
 
     beam = three_point_bend(args.depth, props=args.props, seed=args.seed)
     result = partfrac.run(beam, stop_fraction=0.1, control=args.control)
-    write_run(args.out, result, beam.particles)
+    partfrac.write_run_files(args.out, result, beam.particles)
 
     s = result.summary()
     print(

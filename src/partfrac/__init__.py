@@ -13,7 +13,7 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "direct_tension", "run"]
+__all__ = ["__version__", "direct_tension", "run", "write_run_files"]
 
 
 def __getattr__(name: str) -> Any:
@@ -21,4 +21,8 @@ def __getattr__(name: str) -> Any:
         from partfrac import api
 
         return getattr(api, name)
+    if name == "write_run_files":
+        from partfrac.run_writer import write_run_files
+
+        return write_run_files
     raise AttributeError(f"module 'partfrac' has no attribute {name!r}")

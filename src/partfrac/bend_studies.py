@@ -167,14 +167,15 @@ def run_beam(task: BeamTask) -> dict[str, Any]:
     from partfrac.analysis.peak import normalized_curve, post_peak_slope
     from partfrac.api import run
     from partfrac.io.particles_csv import write_particles_csv
-    from partfrac.io.run_files import atomic_path, write_curve_csv, write_run, write_summary_json
+    from partfrac.io.run_files import atomic_path, write_curve_csv, write_summary_json
+    from partfrac.run_writer import write_run_files
 
     t0 = time.perf_counter()
     spec = _specimen(task)
     result = run(spec, **dict(task.run_kwargs))
     out = Path(task.out_dir)
     if task.figures:
-        write_run(out, result, spec.particles, history=task.history)
+        write_run_files(out, result, spec.particles, history=task.history)
     else:
         out.mkdir(parents=True, exist_ok=True)
         write_curve_csv(out / "curve.csv", result)

@@ -1077,9 +1077,10 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
         remove_checkpoint,
     )
     from partfrac.io.progress import Progress
-    from partfrac.io.run_files import inside, write_run
+    from partfrac.io.run_files import inside
     from partfrac.run_directory import checkpoint_guard, for_config, run_outputs
     from partfrac.run_directory import fingerprint as config_fingerprint
+    from partfrac.run_writer import write_run_files
     from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
@@ -1147,7 +1148,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
                 state is not None and state.status != "running"
             ):
                 run_dir.resumable = checkpoint_path  # the finished run, should a write fail
-            write_run(
+            write_run_files(
                 out,
                 result,
                 specimen.particles,
@@ -1478,8 +1479,8 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
     """Build the beam of a bend configuration; the job runs it and writes every file."""
     import partfrac
     from partfrac.io.progress import Progress
-    from partfrac.io.run_files import write_run
     from partfrac.run_directory import fingerprint, for_config, run_outputs
+    from partfrac.run_writer import write_run_files
     from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
@@ -1499,7 +1500,7 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
         progress = Progress(specimen.name, enabled=not quiet and sys.stderr.isatty())
         with progress:
             result = partfrac.run(specimen, **control, on_step=progress)
-        write_run(
+        write_run_files(
             out,
             result,
             specimen.particles,

@@ -554,9 +554,9 @@ class RunDirectory:
 
 
 def run_outputs(cfg: RunConfig) -> list[str]:
-    """The files :func:`partfrac.io.run_files.write_run` writes for ``cfg``'s ``[output]``
+    """The files :func:`partfrac.run_writer.write_run_files` writes for ``cfg``'s ``[output]``
     (``history.h5`` and ``vtk/`` only where they are on)."""
-    from partfrac.io.run_files import RUN_FILES
+    from partfrac.run_writer import RUN_FILES
 
     output = cfg["output"]
     names = [n for role, n in RUN_FILES.items() if role != "history" or output["history"]]

@@ -20,7 +20,7 @@ from partfrac.io.history_h5 import (
     read_history,
     write_history,
 )
-from partfrac.io.run_files import inside, write_run
+from partfrac.io.run_files import inside, write_run_data
 from partfrac.io.vtk import vtk_steps, write_vtk
 from partfrac.results.history import STEP_COLUMNS
 from partfrac.specimens.tension import Specimen
@@ -172,11 +172,11 @@ def test_vtk_files_read_back_with_meshio(tmp_path: Path, run_1a) -> None:
     assert names == sorted(listed)
 
 
-def test_write_run_writes_history_and_optionally_vtk(tmp_path: Path, run_1a) -> None:
+def test_write_run_data_writes_history_and_optionally_vtk(tmp_path: Path, run_1a) -> None:
     specimen, result = run_1a
-    paths = write_run(tmp_path / "a", result, specimen.particles, vtk=True, vtk_steps=3)
+    paths = write_run_data(tmp_path / "a", result, specimen.particles, vtk=True, vtk_steps=3)
     assert paths["history"].is_file() and paths["vtk"].name == "run.pvd"
-    paths = write_run(tmp_path / "b", result, specimen.particles, history=False)
+    paths = write_run_data(tmp_path / "b", result, specimen.particles, history=False)
     assert "history" not in paths and not (tmp_path / "b" / "history.h5").exists()
     assert not (tmp_path / "b" / "vtk").exists()
 

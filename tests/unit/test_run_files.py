@@ -1,4 +1,5 @@
-"""Run files: curve.csv round trips, summary.json is strict JSON, figures are written."""
+"""Run files: curve.csv round trips, summary.json is strict JSON, the data files are written by
+``io`` and the figures above it."""
 
 from __future__ import annotations
 
@@ -13,15 +14,17 @@ import pytest
 import partfrac
 from partfrac.io.particles_csv import read_particles_csv
 from partfrac.io.run_files import (
-    RUN_FILES,
+    DATA_FILES,
     curve_columns,
     jsonable,
     write_curve_csv,
     write_run,
+    write_run_data,
     write_summary_json,
 )
 from partfrac.plots.cracks import MAX_MARK_LENGTH, crack_segments, plot_cracks
 from partfrac.results.history import STEP_COLUMNS
+from partfrac.run_writer import FIGURE_FILES, RUN_FILES, write_run_files
 from partfrac.specimens.tension import Specimen
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -79,10 +82,11 @@ def test_jsonable_converts_numpy_and_non_finite_values() -> None:
     json.dumps(out, allow_nan=False)
 
 
-def test_write_run_writes_every_file(tmp_path: Path, run_1a) -> None:
+def test_write_run_files_writes_every_file(tmp_path: Path, run_1a) -> None:
     specimen, result = run_1a
     out = tmp_path / "nested" / "run"
-    paths = write_run(out, result, specimen.particles)
+    paths = partfrac.write_run_files(out, result, specimen.particles)
+    assert list(paths) == list(RUN_FILES)  # by role, in the order of RUN_FILES
     assert set(paths) == set(RUN_FILES)
     assert sorted(p.name for p in out.iterdir()) == sorted(RUN_FILES.values())  # no temp files
     for role in ("curve_plot", "cracks_plot"):
@@ -94,19 +98,45 @@ def test_write_run_writes_every_file(tmp_path: Path, run_1a) -> None:
     assert np.array_equal(back.radii, specimen.particles.radii)
 
 
-def test_write_run_replaces_existing_files(tmp_path: Path, run_1a) -> None:
+def test_write_run_data_writes_the_data_files_and_draws_nothing(tmp_path: Path, run_1a) -> None:
+    specimen, result = run_1a
+    paths = write_run_data(tmp_path, result, specimen.particles)
+    assert list(paths) == list(DATA_FILES)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(DATA_FILES.values())
+    assert not set(FIGURE_FILES.values()) & set(DATA_FILES.values())
+
+
+def test_write_run_files_are_the_data_files_and_the_figures(tmp_path: Path, run_1a) -> None:
+    specimen, result = run_1a
+    write_run_data(tmp_path / "data", result, specimen.particles)
+    write_run_files(tmp_path / "all", result, specimen.particles)
+    for name in DATA_FILES.values():
+        assert (tmp_path / "data" / name).read_bytes() == (tmp_path / "all" / name).read_bytes()
+
+
+def test_write_run_warns_that_it_draws_no_figures(tmp_path: Path, run_1a) -> None:
+    specimen, result = run_1a
+    with pytest.warns(DeprecationWarning, match=r"draws no figures; call partfrac.write_run_files"):
+        paths = write_run(tmp_path, result, specimen.particles)
+    assert list(paths) == list(DATA_FILES)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(DATA_FILES.values())
+
+
+@pytest.mark.parametrize("write", [write_run_data, write_run_files])
+def test_run_writers_replace_existing_files(tmp_path: Path, run_1a, write) -> None:
     specimen, result = run_1a
     (tmp_path / "summary.json").write_text("old")
-    write_run(tmp_path, result, specimen.particles)
+    write(tmp_path, result, specimen.particles)
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == result.status
 
 
-def test_write_run_refuses_an_existing_file(tmp_path: Path, run_1a) -> None:
+@pytest.mark.parametrize("write", [write_run_data, write_run_files])
+def test_run_writers_refuse_an_existing_file(tmp_path: Path, run_1a, write) -> None:
     specimen, result = run_1a
     target = tmp_path / "taken"
     target.write_text("x")
     with pytest.raises(ValueError, match=r"^out: expected a directory .*existing file"):
-        write_run(target, result, specimen.particles)
+        write(target, result, specimen.particles)
     assert target.read_text() == "x"
 
 

@@ -80,7 +80,7 @@ def test_a_run_is_rebuilt_from_its_history_alone(
     rebuilt = tmp_path / "rebuilt"
     rebuilt.mkdir()
     shutil.copy(original / "history.h5", rebuilt / "history.h5")
-    code = "import sys\nfrom partfrac.io.saved_run import rebuild_run\nrebuild_run(*sys.argv[1:])\n"
+    code = "import sys\nfrom partfrac.run_writer import rebuild_run\nrebuild_run(*sys.argv[1:])\n"
     proc = subprocess.run(
         [sys.executable, "-c", code, os.fspath(rebuilt / "history.h5"), os.fspath(rebuilt)],
         capture_output=True,

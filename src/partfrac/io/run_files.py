@@ -1,5 +1,7 @@
-"""The files of one run: ``curve.csv``, ``summary.json``, ``particles.csv``, ``history.h5``,
-two figures, and (optionally) ``vtk/`` for ParaView.
+"""The data files of one run: ``curve.csv``, ``summary.json``, ``particles.csv``,
+``history.h5`` and (optionally) ``vtk/`` for ParaView. The figures ``curve.png`` and
+``cracks.png`` are drawn above this layer: :func:`partfrac.run_writer.write_run_files` writes
+these files and the figures.
 
 Every file is written atomically: to a temporary file in the target directory, then moved
 over the target with :func:`os.replace`, so a reader never sees a half-written file and an
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -40,17 +43,16 @@ __all__ = [
     "inside",
     "write_curve_csv",
     "write_run",
+    "write_run_data",
     "write_summary_json",
 ]
 
-#: File names written by :func:`write_run`, by role.
-RUN_FILES: dict[str, str] = {
+#: File names written by :func:`write_run_data`, by role (besides ``vtk/``).
+DATA_FILES: dict[str, str] = {
     "curve": "curve.csv",
     "summary": "summary.json",
     "particles": "particles.csv",
     "history": "history.h5",
-    "curve_plot": "curve.png",
-    "cracks_plot": "cracks.png",
 }
 
 
@@ -118,7 +120,7 @@ def _out_dir(out_dir: str | os.PathLike[str]) -> Path:
     return out
 
 
-def write_run(
+def write_run_data(
     out_dir: str | os.PathLike[str],
     result: Result,
     particles: Particles,
@@ -128,7 +130,8 @@ def write_run(
     vtk_steps: int = 20,
     config: Mapping[str, Any] | None = None,
 ) -> dict[str, Path]:
-    """Write every file of a run into ``out_dir`` (created if needed).
+    """Write the data files of a run into ``out_dir`` (created if needed); no figures
+    (:func:`partfrac.run_writer.write_run_files` writes these files and the figures).
 
     Parameters
     ----------
@@ -139,7 +142,7 @@ def write_run(
         The finished run.
     particles
         The full generated configuration (mm), including the particles removed from the
-        mechanical system; written to ``particles.csv`` and drawn (removed ones grey).
+        mechanical system; written to ``particles.csv``.
     history
         Write ``history.h5`` (see :mod:`partfrac.io.history_h5`).
     vtk
@@ -154,8 +157,7 @@ def write_run(
     dict
         The path of each file, by role: ``curve`` (``curve.csv``), ``summary``
         (``summary.json``), ``particles`` (``particles.csv``), ``history``
-        (``history.h5``, if written), ``curve_plot`` (``curve.png``), ``cracks_plot``
-        (``cracks.png``) and ``vtk`` (``vtk/run.pvd``, if written).
+        (``history.h5``, if written) and ``vtk`` (``vtk/run.pvd``, if written).
 
     Raises
     ------
@@ -164,12 +166,9 @@ def write_run(
     """
     if not isinstance(particles, Particles):
         raise TypeError(f"particles: expected partfrac.geometry.Particles, got {type(particles)!r}")
-    from partfrac.plots.cracks import plot_cracks
-    from partfrac.plots.curve import plot_curve
-
     out = _out_dir(out_dir)
     paths = {
-        role: inside(out, name) for role, name in RUN_FILES.items() if history or role != "history"
+        role: inside(out, name) for role, name in DATA_FILES.items() if history or role != "history"
     }
     write_curve_csv(paths["curve"], result)
     write_summary_json(paths["summary"], result)
@@ -179,12 +178,43 @@ def write_run(
         from partfrac.io.history_h5 import write_history
 
         write_history(paths["history"], result, particles=particles, config=config)
-    with atomic_path(paths["curve_plot"]) as tmp:
-        plot_curve(result, tmp)
-    with atomic_path(paths["cracks_plot"]) as tmp:
-        plot_cracks(result, tmp, particles=particles)
     if vtk:
         from partfrac.io.vtk import write_vtk
 
         paths["vtk"] = write_vtk(out, result, particles=particles, n_steps=vtk_steps)["pvd"]
     return paths
+
+
+def write_run(
+    out_dir: str | os.PathLike[str],
+    result: Result,
+    particles: Particles,
+    *,
+    history: bool = True,
+    vtk: bool = False,
+    vtk_steps: int = 20,
+    config: Mapping[str, Any] | None = None,
+) -> dict[str, Path]:
+    """Deprecated: :func:`write_run_data` under its former name, with a
+    :class:`DeprecationWarning` at every call, because it no longer draws ``curve.png`` and
+    ``cracks.png``. Call :func:`partfrac.run_writer.write_run_files` (``partfrac.write_run_files``)
+    for every file of a run, figures included, or :func:`write_run_data` for the data files.
+
+    The parameters and the returned paths are those of :func:`write_run_data`.
+    """
+    warnings.warn(
+        "partfrac.io.run_files.write_run writes the data files only and draws no figures; "
+        "call partfrac.write_run_files for every file of the run (curve.png and cracks.png "
+        "included) or partfrac.io.run_files.write_run_data for the data files",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return write_run_data(
+        out_dir,
+        result,
+        particles,
+        history=history,
+        vtk=vtk,
+        vtk_steps=vtk_steps,
+        config=config,
+    )
