@@ -11,7 +11,7 @@ cheap: the modelling layers (scipy, matplotlib) load on first use of ``run`` or
 
 from typing import Any
 
-__version__ = "0.1.0"
+from partfrac.version import __version__
 
 __all__ = ["__version__", "direct_tension", "run", "write_run_files"]
 

@@ -539,8 +539,8 @@ class RunDirectory:
         )
 
     def _write_manifest(self) -> None:
-        from partfrac import __version__
         from partfrac.io.files import atomic_path
+        from partfrac.version import __version__
 
         data = {
             "command": self.command,

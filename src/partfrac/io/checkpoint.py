@@ -280,7 +280,7 @@ def write_checkpoint(
         Where the kept snapshots go (:class:`CheckpointWriter` passes its own, in
         :func:`snapshot_folder`); without one they are written inside the file.
     """
-    from partfrac import __version__
+    from partfrac.version import __version__
 
     path = Path(path)
     info = {"partfrac_version": __version__, **dict(meta or {})}

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from partfrac.geometry.particles import Box, Particles
 from partfrac.io.history_checks import HistoryFileError, one_line, open_regular, verify, walk
-from partfrac.io.history_h5 import (
+from partfrac.io.history_schema import (
     COUNT_COLUMNS,
     LAW_FLOATS,
     SCHEMA_VERSION,
