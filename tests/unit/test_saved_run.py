@@ -99,3 +99,17 @@ def test_a_run_is_rebuilt_from_its_history_alone(
     assert sum(p.startswith("vtk/step_") for p in made) >= 4
     for rel in made:
         assert (rebuilt / rel).read_bytes() == (original / rel).read_bytes(), rel
+
+
+def test_the_former_rebuild_run_warns_and_writes_the_data_files_only(
+    tmp_path: Path, runs: dict[str, Path]
+) -> None:
+    from partfrac.io.saved_run import rebuild_run
+
+    original = runs["tension1A"]
+    with pytest.warns(DeprecationWarning, match=r"draws no figures; call partfrac.run_writer"):
+        paths = rebuild_run(original / "history.h5", tmp_path)
+    assert "curve_plot" not in paths and "cracks_plot" not in paths
+    assert not (tmp_path / "curve.png").exists() and not (tmp_path / "cracks.png").exists()
+    for role in ("curve", "summary", "particles"):
+        assert paths[role].read_bytes() == (original / paths[role].name).read_bytes(), role
