@@ -160,6 +160,46 @@ def _specimen(task: BeamTask) -> Any:
     )
 
 
+def check_beams(
+    depths: Sequence[float],
+    seed: int,
+    *,
+    props: int | None = 1,
+    specimen_kwargs: Mapping[str, Any] | None = None,
+    span_to_depth: float = PAPER_SPAN_TO_DEPTH,
+    notch_ratio: float = PAPER_NOTCH_RATIO,
+) -> None:
+    """Build the shallowest beam of a study (depth ``min(depths)`` mm, packed with ``seed``),
+    so that a depth or a ratio too small for the particles is refused before the runs.
+
+    Raises
+    ------
+    ValueError
+        ``sizes: the beam of depth ... mm cannot be built: ...`` (what the builder said;
+        ``span_to_depth:`` or ``notch_ratio:`` where the span or the notch is at fault).
+    """
+    d = float(min(depths))
+    task = BeamTask(
+        depth=d,
+        seed=seed,
+        props=props,
+        out_dir="",
+        specimen_kwargs=dict(specimen_kwargs or {}),
+        span_to_depth=span_to_depth,
+        notch_ratio=notch_ratio,
+    )
+    try:
+        _specimen(task)
+    except ValueError as exc:
+        head, sep, rest = str(exc).partition(": ")
+        key = {"depth": "sizes", "span": "span_to_depth", "notch_depth": "notch_ratio"}
+        name = key.get(head, "sizes") if sep else "sizes"
+        what = rest if sep and head in key else str(exc)
+        raise ValueError(
+            f"{name}: the beam of depth {d:g} mm (span {span_to_depth:g} d) cannot be built: {what}"
+        ) from None
+
+
 def run_beam(task: BeamTask) -> dict[str, Any]:
     """Build, run and write one beam; returns its record (also ``record.json`` of its
     folder): depth (mm), seed, ``peak_load`` (N), ``sigma_N`` (MPa), ``u_at_peak`` and
@@ -496,7 +536,7 @@ def bend_size_effect(
     depths
         Beam depths d, mm (the paper: 36, 72, 144); every depth is run with every seed.
     seeds
-        Packing seeds.
+        Packing seeds, each once (a repeated seed raises ValueError).
     out_dir
         Folder of the results: one sub-folder per run (``d<depth>_seed<seed>``: the run's
         files and ``record.json``), ``fit.json``, ``regression.png``, ``size_effect.png``,
@@ -543,6 +583,9 @@ def bend_size_effect(
                 f"specimen_kwargs: expected no {key!r} (similar beams: give span_to_depth, "
                 f"notch_ratio, seeds, props), got {skw[key]!r}"
             )
+    from partfrac.validation import distinct_seeds
+
+    seed_list = distinct_seeds(seeds)
     if figures not in ("all", "first", "none"):
         raise ValueError(f"figures: expected 'all', 'first' or 'none', got {figures!r}")
     if (g is None) != (g_prime is None):
@@ -554,7 +597,6 @@ def bend_size_effect(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     depth_list = [float(d) for d in depths]
-    seed_list = [int(s) for s in seeds]
     if not depth_list or not seed_list:
         raise ValueError(f"depths: expected at least one depth and one seed, got {depth_list}")
     if E is None:
@@ -590,10 +632,10 @@ def bend_size_effect(
     for d in depth_list:
         first = next(r for r in records if r["depth"] == d)
         if first["peak_load"] > 0:
-            with (out / first["dir"] / "curve.csv").open(encoding="utf-8") as fh:
-                names = fh.readline().strip().split(",")
-                table = np.loadtxt(fh, delimiter=",", ndmin=2)
-            u, P = table[:, names.index("u")], table[:, names.index("P")]
+            from partfrac.io.run_files import read_curve_csv
+
+            columns = read_curve_csv(out / first["dir"] / "curve.csv")
+            u, P = columns["u"], columns["P"]
             curves[f"d = {d:g} mm (seed {first['seed']})"] = normalized_curve(u, P)
     meta = {
         "props": props,
@@ -734,7 +776,10 @@ def paper_bending_study(
     }
     study["wall_time_s"] = time.perf_counter() - t0
     _write_json(out / "study.json", study)
-    (out / "table2.md").write_text("\n".join(table2_markdown(study)) + "\n", encoding="utf-8")
+    from partfrac.io.files import atomic_path
+
+    with atomic_path(out / "table2.md") as tmp:
+        tmp.write_text("\n".join(table2_markdown(study)) + "\n", encoding="utf-8")
     return study
 
 

@@ -3,11 +3,12 @@
 The chain geometry → network → material → loading → solvers → results → analysis, then the
 leaves io and plots (they write, read and draw, and import nothing above results and
 analysis; neither imports the other), then specimens (composition), then the top layer as
-the data flows through it: config; the runs (api, run_signals, run_size, run_directory,
-run_writer, and the package's own lazy re-exports); the studies (studies, bend_studies,
-ensemble); cli last. The material layer is the strut law on arrays and must not know the
-network. ``errors`` and ``version`` import nothing and anyone may import them. No module
-takes part in an import cycle, counting the lazy imports inside functions.
+the data flows through it: config; the runs (api, run_signals, run_size, run_lock,
+run_directory, run_writer, and the package's own lazy re-exports); the studies (studies,
+bend_studies, ensemble); cli last. The material layer is the strut law on arrays and must not
+know the network. ``errors``, ``version`` and ``validation`` import nothing and anyone may
+import them. No module takes part in an import cycle, counting the lazy imports inside
+functions.
 
 Imports are read from the source with ``ast`` (:mod:`source_imports`).
 """
@@ -24,6 +25,7 @@ from source_imports import SRC, imports_of, package_imports, source_modules
 RANK = {
     "errors": -1,  # the error base classes: anyone may import them
     "version": -1,  # the version string: anyone may import it
+    "validation": -1,  # the range of single input values (imports nothing of partfrac)
     "geometry": 0,
     "network": 1,
     "material": 2,
@@ -38,6 +40,7 @@ RANK = {
     "api": 10,
     "run_signals": 10,
     "run_size": 10,
+    "run_lock": 10,
     "run_directory": 10,
     "run_writer": 10,
     "": 10,  # partfrac/__init__.py: lazy re-exports of api and run_writer
@@ -50,7 +53,7 @@ RANK = {
 #: Pairs (importer, imported) of the same or a lower rank that still may not import.
 FORBIDDEN = {("material", "network"), ("io", "plots"), ("plots", "io")}
 #: io and plots are leaves: besides themselves, they import only these.
-LEAF_IMPORTS = {"errors", "version", *(k for k, r in RANK.items() if 0 <= r <= RANK["analysis"])}
+LEAF_IMPORTS = {k for k, r in RANK.items() if r <= RANK["analysis"]}
 
 MODULES = source_modules()
 IMPORTS = package_imports()

@@ -14,10 +14,7 @@ d₀ = λ₀ d_a by first-order (delta-method) propagation, including the A–C 
 
 from __future__ import annotations
 
-import csv
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,7 +28,6 @@ __all__ = [
     "SizeEffectFit",
     "SizeEffectFitError",
     "fit_size_effect",
-    "read_size_table",
     "size_effect_law",
 ]
 
@@ -279,61 +275,3 @@ def fit_size_effect(
         mean_sigma_N=mean,
         std_sigma_N=std,
     )
-
-
-def read_size_table(path: str | os.PathLike[str]) -> tuple[FloatArray, FloatArray]:
-    """Read ``(d, sigma_N)`` from a CSV file with a header naming columns ``d`` and ``sigma_N``.
-
-    Other columns are ignored; blank lines and lines starting with ``#`` are skipped.
-    ``d`` in mm, ``sigma_N`` in MPa, both positive.
-
-    Raises
-    ------
-    ValueError
-        Naming the file, and the column or row (1-based line number) at fault: a missing file
-        or column, a non-numeric or non-positive value, or no data rows.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"path: no such file {str(p)!r}")
-    with p.open(newline="", encoding="utf-8") as fh:
-        lines = [
-            (i, line)
-            for i, line in enumerate(fh, start=1)
-            if line.strip() and not line.lstrip().startswith("#")
-        ]
-    if not lines:
-        raise ValueError(f"{p}: empty file; expected a header with columns d,sigma_N")
-    rows = list(csv.reader(line for _, line in lines))
-    header = [h.strip() for h in rows[0]]
-    cols = {}
-    for name in ("d", "sigma_N"):
-        if name not in header:
-            raise ValueError(
-                f"{p}: missing column {name!r} in the header (line {lines[0][0]}); "
-                f"found {header}, expected d,sigma_N"
-            )
-        cols[name] = header.index(name)
-    if len(rows) < 2:
-        raise ValueError(f"{p}: no data rows after the header")
-    out: dict[str, list[float]] = {"d": [], "sigma_N": []}
-    unit = {"d": "mm", "sigma_N": "MPa"}
-    for (lineno, _), row in zip(lines[1:], rows[1:], strict=True):
-        for name, j in cols.items():
-            if j >= len(row):
-                raise ValueError(f"{p}: line {lineno} has no value in column {name!r}")
-            text = row[j].strip()
-            try:
-                value = float(text)
-            except ValueError:
-                raise ValueError(
-                    f"{p}: line {lineno}, column {name!r}: expected a number in {unit[name]}, "
-                    f"got {text!r}"
-                ) from None
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(
-                    f"{p}: line {lineno}, column {name!r}: expected a positive value in "
-                    f"{unit[name]}, got {text!r}"
-                )
-            out[name].append(value)
-    return np.asarray(out["d"]), np.asarray(out["sigma_N"])
