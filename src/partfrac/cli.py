@@ -1131,9 +1131,10 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
         remove_checkpoint,
     )
     from partfrac.io.progress import Progress
-    from partfrac.io.run_files import inside, write_run
+    from partfrac.io.run_files import inside
     from partfrac.run_directory import checkpoint_guard, for_config, run_outputs
     from partfrac.run_directory import fingerprint as config_fingerprint
+    from partfrac.run_writer import write_run_files
     from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
@@ -1201,7 +1202,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
                 state is not None and state.status != "running"
             ):
                 run_dir.resumable = checkpoint_path  # the finished run, should a write fail
-            write_run(
+            write_run_files(
                 out,
                 result,
                 specimen.particles,
@@ -1535,8 +1536,8 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
     """Build the beam of a bend configuration; the job runs it and writes every file."""
     import partfrac
     from partfrac.io.progress import Progress
-    from partfrac.io.run_files import write_run
     from partfrac.run_directory import fingerprint, for_config, run_outputs
+    from partfrac.run_writer import write_run_files
     from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
@@ -1556,7 +1557,7 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
         progress = Progress(specimen.name, enabled=not quiet and sys.stderr.isatty())
         with progress:
             result = partfrac.run(specimen, **control, on_step=progress)
-        write_run(
+        write_run_files(
             out,
             result,
             specimen.particles,
@@ -1696,8 +1697,9 @@ def _fit_report(data: Mapping[str, Any], out: Path, n_runs: int | None = None) -
 def _fit_table_job(table: Path, out: Path, *, d_a: float, f_u: float, quiet: bool) -> Job:
     import json
 
-    from partfrac.analysis.size_effect import fit_size_effect, read_size_table
+    from partfrac.analysis.size_effect import fit_size_effect
     from partfrac.io.files import atomic_path, inside, jsonable
+    from partfrac.io.size_table import read_size_table
 
     d, sigma_N = read_size_table(table)
     fit = fit_size_effect(d, sigma_N, d_a=d_a, f_u=f_u)  # SizeEffectFitError: a ValueError

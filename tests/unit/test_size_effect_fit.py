@@ -8,9 +8,9 @@ import pytest
 from partfrac.analysis.size_effect import (
     SizeEffectFitError,
     fit_size_effect,
-    read_size_table,
     size_effect_law,
 )
+from partfrac.io.size_table import read_size_table
 
 B_TRUE, LAM_TRUE, D_A, F_U = 0.55, 2.5, 12.0, 3.0
 DEPTHS = np.repeat([36.0, 72.0, 144.0], 4)
