@@ -79,23 +79,11 @@ def _write_json(path: Path, data: Any) -> Path:
 
 
 def _write_run_files(run_dir: Path, result: Result, particles: Particles) -> list[str]:
-    """The run's files via :func:`partfrac.run_writer.write_run_files`; if that module (or the
-    plots it draws) is not available, ``curve.csv`` and ``summary.json`` only."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        from partfrac.run_writer import write_run_files
+    """The run's files (:func:`partfrac.run_writer.write_run_files`), by name."""
+    from partfrac.run_writer import write_run_files
 
-        return sorted(p.name for p in write_run_files(run_dir, result, particles).values())
-    except ImportError:  # TODO: drop the fallback once partfrac.run_writer (and the figures
-        pass  # it draws) are always there
-    h = result.history
-    names = ["u", "P", *(k for k in h.rows if k not in ("u", "P"))]
-    data = np.column_stack([h.column(k) for k in names])
-    np.savetxt(
-        run_dir / "curve.csv", data, fmt="%.17g", delimiter=",", header=",".join(names), comments=""
-    )
-    _write_json(run_dir / "summary.json", result.summary())
-    return ["curve.csv", "summary.json"]
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return sorted(p.name for p in write_run_files(run_dir, result, particles).values())
 
 
 def _cracks_plotter() -> Callable[..., Any] | None:
