@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 
 import partfrac
-from partfrac.solvers import events
 from partfrac.solvers.events import EventDriver, _event_times
 
 
@@ -86,9 +85,9 @@ def test_refinement_skip_never_looser_than_against_the_sums(driver: EventDriver)
         assert lower <= float(terms.max())
         # residuals spread over four decades around the old threshold
         res = rng.normal(size=n)
-        res *= events.REFINE_SKIP * float(terms.max()) * 10.0 ** rng.uniform(-2.0, 2.0)
+        res *= driver.tuning.refine_skip * float(terms.max()) * 10.0 ** rng.uniform(-2.0, 2.0)
         new = driver._refined_enough(True, res, mu, k_t, Bv, bc, f_drive)
-        old = bool(np.abs(res).max() <= events.REFINE_SKIP * float(terms.max()))
+        old = bool(np.abs(res).max() <= driver.tuning.refine_skip * float(terms.max()))
         assert not (new and not old)
         outcomes.add((new, old))
         assert driver._refined_enough(False, res, mu, k_t, Bv, bc, f_drive) is False

@@ -14,6 +14,7 @@ import pytest
 
 from partfrac.solvers import complementarity
 from partfrac.solvers.complementarity import enumerate_all, solve, solve_descent, solve_stable
+from partfrac.solvers.options import Tuning
 
 TOL = 1e-9
 
@@ -245,8 +246,9 @@ def test_an_unbounded_descent_stops_at_the_floor() -> None:
 
         return minimize(f, *args, **kwargs)
 
-    z = complementarity._minimize_qp(counting, M, q, n)
-    assert 0.5 * z @ M @ z + q @ z < -complementarity.UNBOUNDED_QP * float(q @ q)
+    unbounded = Tuning().unbounded_qp
+    z = complementarity._minimize_qp(counting, M, q, n, unbounded)
+    assert 0.5 * z @ M @ z + q @ z < -unbounded * float(q @ q)
     assert calls[0] <= 100
     assert solve_descent(M, q).status == "unstable"
     Mp = M.copy()

@@ -8,6 +8,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from partfrac.solvers.complementarity import FaceFactors, solve, solve_stable
+from partfrac.solvers.options import DEFAULT_TUNING, Tuning
 
 
 def _spd(n: int, seed: int) -> np.ndarray:
@@ -16,8 +17,10 @@ def _spd(n: int, seed: int) -> np.ndarray:
     return A @ A.T / n + np.eye(n)  # eigenvalues in [1, ~5]: condition number ≈ 5
 
 
-def _bound(M: np.ndarray, ids: np.ndarray, key: bytes = b"k") -> FaceFactors:
-    f = FaceFactors()
+def _bound(
+    M: np.ndarray, ids: np.ndarray, key: bytes = b"k", tuning: Tuning = DEFAULT_TUNING
+) -> FaceFactors:
+    f = FaceFactors(tuning=tuning)
     f.bind(key, ids, np.ones(ids.size))
     return f
 
@@ -174,14 +177,11 @@ def test_packed_drop_is_the_factor_of_the_matrix_without_the_index() -> None:
             assert np.abs(L - ref).max() <= 10 * cond * 2.2e-16 * np.abs(ref).max()
 
 
-def test_a_face_losing_indices_drops_them_from_the_kept_factor(monkeypatch) -> None:  # noqa: ANN001
-    from partfrac.solvers import complementarity
-
-    monkeypatch.setattr(complementarity, "DROP_MIN", 0)  # dropped however small the face
+def test_a_face_losing_indices_drops_them_from_the_kept_factor() -> None:
     n = 50
     M = _graded_spd(n, 5, 1e3)
     ids = np.arange(n, dtype=np.int64)
-    f = _bound(M, ids)
+    f = _bound(M, ids, tuning=Tuning(drop_min=0))  # dropped however small the face
     b = np.random.default_rng(2).standard_normal(n)
     A = np.arange(40, dtype=np.int64)
     f.factor_solve(M, A, b[A])
@@ -194,24 +194,23 @@ def test_a_face_losing_indices_drops_them_from_the_kept_factor(monkeypatch) -> N
     # condition ≤ 1e3: a backward-stable solve is good to ~1e3 · 10 ε
     assert np.abs(x - ref).max() <= 1e3 * 1e-14 * np.abs(ref).max()
     assert np.abs(face.solve(b[A2]) - ref).max() <= 1e3 * 1e-14 * np.abs(ref).max()
-    # more than DROP_MAX lost at once: factored afresh
+    # more than drop_max lost at once: factored afresh
     f.bind(b"k", ids, np.ones(n))
     f.factor_solve(M, np.arange(30, 41, dtype=np.int64), b[30:41])
     assert f.n_fresh == 2
-    # below DROP_MIN rows: factored afresh too
-    monkeypatch.setattr(complementarity, "DROP_MIN", 1000)
+    # below drop_min rows: factored afresh too (the cache's tuning read at each solve)
+    f.tuning = Tuning(drop_min=1000)
     f.bind(b"k", ids, np.ones(n))
     f.factor_solve(M, np.arange(31, 41, dtype=np.int64), b[31:41])
     assert f.n_fresh == 3 and f.n_dropped == 3
 
 
-def test_a_kept_factor_follows_rank1_changes_of_g(monkeypatch) -> None:  # noqa: ANN001
+def test_a_kept_factor_follows_rank1_changes_of_g() -> None:
     """A strut breaks: G ← G − g gᵀ/γ under a new key; the factor kept for the face, updated
-    by rank-1 terms, solves like a fresh factor of the new face block."""
-    from partfrac.solvers import complementarity
+    by rank-1 terms, solves like a fresh factor of the new face block (``update_min = 0``:
+    however small the face)."""
     from partfrac.solvers.complementarity import GUpdate
 
-    monkeypatch.setattr(complementarity, "UPDATE_MIN", 0)
     rng = np.random.default_rng(11)
     n = 40
     G = _graded_spd(n, 6, 50.0) * 1e-3  # compliances
@@ -223,7 +222,7 @@ def test_a_kept_factor_follows_rank1_changes_of_g(monkeypatch) -> None:  # noqa:
 
     ids = np.arange(n, dtype=np.int64)
     pos = np.arange(n, dtype=np.int64)
-    f = FaceFactors()
+    f = FaceFactors(tuning=Tuning(update_min=0))
     f.bind(b"a", ids, sig * c)
     A = np.arange(0, n, 2, dtype=np.int64)
     b = rng.standard_normal(n)

@@ -12,8 +12,8 @@ import pytest
 from helpers import prism_84
 
 import partfrac
-from partfrac.solvers import tangent
 from partfrac.solvers.events import EventDriver, SolverOptions
+from partfrac.solvers.options import Tuning
 from partfrac.solvers.tangent import Counters, FaceTangent
 
 # Woodbury against a dense solve of the same matrix: both are backward stable, so they agree
@@ -86,9 +86,9 @@ def test_drive_solve_follows_the_grip_struts_without_solving(spec, system) -> No
     vectors: list[int] = []  # solves of one right-hand side (the columns are matrices)
     plain = ft.F.solve
 
-    def counted(b: np.ndarray) -> np.ndarray:
+    def counted(b: np.ndarray, *blocks: int) -> np.ndarray:
         vectors.extend([1] if b.ndim == 1 else [])
-        return plain(b)
+        return plain(b, *blocks)
 
     ft.F.solve = counted  # type: ignore[method-assign]
     x0 = ft.solve_drive(f, bc)
@@ -151,8 +151,8 @@ def test_refactor_when_the_rank_is_exceeded_and_unavailable_when_indefinite(syst
     k_bad = np.where(rng.random(S.size) < 0.5, k_s, S)
     assert np.linalg.eigvalsh(_dense(Bf, k_bad)).min() < 0
     assert ft.prepare(k_bad) is None
-    assert ft.k_ref is None and ft.cooldown == tangent.FACE_COOLDOWN
-    for _ in range(tangent.FACE_COOLDOWN):  # no new factorization while cooling down,
+    assert ft.k_ref is None and ft.cooldown == Tuning().face_cooldown
+    for _ in range(Tuning().face_cooldown):  # no new factorization while cooling down,
         assert ft.prepare(S) is None and ft.prepare(S) is None  # counted in increments
         assert ft.cool()
     assert not ft.cool()
@@ -279,9 +279,8 @@ def test_a_reference_the_cholesky_refuses_is_taken_from_the_ldlt(system, monkeyp
 
 def test_the_fast_path_backs_off_where_it_keeps_missing(spec, monkeypatch) -> None:  # noqa: ANN001
     """A fast path that never finds a face is tried at increments 0, 2, 5, 10, 19, ...
-    (skips of 1, 2, 4, ... up to FACE_BACKOFF_MAX after each miss): the run is then the LCP's."""
-    from partfrac.solvers import events
-
+    (skips of 1, 2, 4, ... up to ``Tuning.face_backoff_max`` after each miss): the run is then
+    the LCP's."""
     tried = []
 
     def never(self, *args):  # noqa: ANN001, ANN002, ANN202
@@ -289,8 +288,7 @@ def test_the_fast_path_backs_off_where_it_keeps_missing(spec, monkeypatch) -> No
         return None
 
     monkeypatch.setattr(EventDriver, "_face_increment", never)
-    monkeypatch.setattr(events, "FACE_BACKOFF_MAX", 8)
-    result = partfrac.run(spec, face_guess="on")
+    result = partfrac.run(spec, face_guess="on", tuning=Tuning(face_backoff_max=8))
     n = int(result.counters["lcp_increments"])
     assert result.counters["face_increments"] == 0 and n > 50
     expected, at, skip = [], 0, 1
@@ -303,7 +301,7 @@ def test_the_fast_path_backs_off_where_it_keeps_missing(spec, monkeypatch) -> No
     assert np.array_equal(result.P, off.P)  # the same LCP path, bit for bit
 
 
-def test_the_reference_stays_the_last_stable_face(system, monkeypatch) -> None:  # noqa: ANN001
+def test_the_reference_stays_the_last_stable_face(system) -> None:  # noqa: ANN001
     """The tangent accepted last is the reference a refactor takes, and it stays so after the
     refactor (a snapback's faces cannot be references); where the reference already is that
     tangent, the Woodbury set grows past max_rank instead, up to the column limit."""
@@ -325,9 +323,9 @@ def test_the_reference_stays_the_last_stable_face(system, monkeypatch) -> None: 
     assert ft.counters.n_factorizations == 2  # refactored at the accepted k ...
     assert np.array_equal(ft.k_ref, k) and np.array_equal(ft.k_good, k)  # ... which stays
     assert _rel(ft.solve(x), np.linalg.solve(_dense(Bf, k2), x)) <= RTOL
-    # the column limit: max(FACE_GROW · max_rank, FACE_COLUMN_BYTES / (8 n_free)) struts
-    monkeypatch.setattr(tangent, "FACE_GROW", 1)
-    monkeypatch.setattr(tangent, "FACE_COLUMN_BYTES", 0)
+    # the column limit: max(face_grow · max_rank, face_column_bytes / (8 n_free)) struts,
+    # read from the tangent's tuning at each prepare
+    ft.tuning = Tuning(face_grow=1, face_column_bytes=0)
     k3 = k.copy()
     k3[rng.choice(S.size, 30, replace=False)] *= 0.9
     assert ft.prepare(k3) is None  # 30 struts from the only reference there is: left

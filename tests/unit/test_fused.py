@@ -37,6 +37,7 @@ from partfrac.solvers.events import (
     _event_times,
     _rate_signs,
 )
+from partfrac.solvers.options import Tuning
 from partfrac.solvers.records import StrutState
 
 needs_numba = pytest.mark.skipif(not fused.available(), reason="numba not installed")
@@ -238,15 +239,16 @@ def test_compiled_option_is_checked(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_auto_compiles_large_networks_only(monkeypatch: pytest.MonkeyPatch) -> None:
-    """``auto``: the compiled passes from ``FUSED_MIN_STRUTS`` struts on (where numba is
-    installed), and numba is not even looked for below that; ``on`` and ``off`` as asked."""
-    n = fused.FUSED_MIN_STRUTS
-    assert fused.wanted("auto", n) == fused.available()
-    assert not fused.wanted("off", 10 * n) and fused.wanted("on", 1)
+    """``auto``: the compiled passes from ``Tuning.fused_min_struts`` struts on (where numba
+    is installed), and numba is not even looked for below that; ``on`` and ``off`` as
+    asked."""
+    n = Tuning().fused_min_struts
+    assert fused.wanted("auto", n, n) == fused.available()
+    assert not fused.wanted("off", 10 * n, n) and fused.wanted("on", 1, n)
     looked: list[int] = []
     real = fused._module
     monkeypatch.setattr(fused, "_module", lambda: looked.append(1) or real())
-    assert not fused.wanted("auto", n - 1) and not looked
+    assert not fused.wanted("auto", n - 1, n) and not looked
     prob = partfrac.direct_tension("1A", seed=0).problem  # 2D: 304 struts
     assert EventDriver(prob).fused is None and not looked
     if fused.available():
@@ -341,14 +343,14 @@ def test_packed_drop_is_numpys_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> N
             assert _same(drop(ap, n, k), cm.packed_drop(ap, n, k)), (n, k)
     with pytest.raises(ValueError, match=r"k: expected an index in \[0, 3\), got 3"):
         drop(np.ones(6), 3, 3)
-    monkeypatch.setattr(cm, "DROP_MIN", 0)  # dropped however small the face
+    every = Tuning(drop_min=0)  # dropped however small the face
     n = 60
     A = rng.standard_normal((n, n))
     M = A @ A.T / n + np.eye(n)
     b = rng.standard_normal(n)
     ids = np.arange(n, dtype=np.int64)
     out = []
-    for faces in (cm.FaceFactors(), cm.FaceFactors(drop)):
+    for faces in (cm.FaceFactors(tuning=every), cm.FaceFactors(drop, tuning=every)):
         faces.bind(b"k", ids, np.ones(n))
         faces.factor_solve(M, np.arange(50, dtype=np.int64), b[:50])
         faces.bind(b"k", ids, np.ones(n))

@@ -3,13 +3,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from helpers import free_system
 
 import partfrac
-from partfrac.solvers import complementarity, tangent
+from partfrac.solvers import complementarity
 from partfrac.solvers.complementarity import KinkMatrix, StaleKinkMatrix
+from partfrac.solvers.options import Tuning
 from partfrac.solvers.tangent import LowRankTangent
 
 # The member-space G and the per-event G are the same Woodbury formula evaluated with
@@ -20,14 +23,10 @@ from partfrac.solvers.tangent import LowRankTangent
 RTOL_G = 1e-8
 
 
-@pytest.fixture(autouse=True)
-def operator_kinks(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Kink matrices as operators even for these few kinks (dense up to DENSE_KINKS), and
-    the LCP face factors shrunk and carried over changes of G however small (DROP_MIN,
-    UPDATE_MIN)."""
-    monkeypatch.setattr(tangent, "DENSE_KINKS", 0)
-    monkeypatch.setattr(complementarity, "DROP_MIN", 0)
-    monkeypatch.setattr(complementarity, "UPDATE_MIN", 0)
+#: Kink matrices as operators even for these few kinks (dense up to ``dense_kinks``), and
+#: the LCP face factors shrunk and carried over changes of G however small (``drop_min``,
+#: ``update_min``): the tuning of every tangent, face cache and run here.
+OPERATOR = Tuning(dense_kinks=0, drop_min=0, update_min=0)
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +59,7 @@ def _in_order_of(T: LowRankTangent, members: np.ndarray) -> np.ndarray:
 def _assert_g_as_computed_afresh(T: LowRankTangent, k, kinks, sig, c) -> None:  # noqa: ANN001
     """``T``'s member-space G equals the one a fresh tangent computes in full for the same
     base and members, and is exactly symmetric."""
-    fresh = LowRankTangent(T.Bf, T.S, method="superlu", columns="solve")
+    fresh = LowRankTangent(T.Bf, T.S, method="superlu", columns="solve", tuning=OPERATOR)
     fresh.ensure(T.members)
     fresh.base(k).kink_system(kinks, sig, c)
     assert fresh.n_G_full == 1
@@ -76,7 +75,7 @@ def _max_err(a: np.ndarray, b: np.ndarray) -> float:
 def test_kink_matrix_equals_the_dense_m(system, n_open: int) -> None:  # noqa: ANN001
     Bf, S = system
     k, kinks, sig, c, rng = _setup(system, n_open)
-    T = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=OPERATOR)
     F = T.base(k)
     Z, M = F.kink_system(kinks, sig, c)
     Zd, Gd = F.kink_columns(kinks)
@@ -103,7 +102,7 @@ def test_rank1_updates_equal_a_full_recomputation(system) -> None:  # noqa: ANN0
     Sherman-Morrison terms equals G recomputed from H."""
     Bf, S = system
     k, kinks, sig, c, rng = _setup(system, 3, seed=1)
-    T = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=OPERATOR)
     T.base(k).kink_system(kinks, sig, c)
     assert T.n_G_full == 1
     for e in kinks[[2, 11, 40]]:  # kink struts open, one per event
@@ -116,7 +115,7 @@ def test_rank1_updates_equal_a_full_recomputation(system) -> None:  # noqa: ANN0
 def test_new_members_under_the_same_base_add_rows(system) -> None:  # noqa: ANN001
     Bf, S = system
     k, kinks, sig, c, _ = _setup(system, 5, seed=2)
-    T = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=OPERATOR)
     half = kinks[::2]
     T.base(k).kink_system(half, sig[::2], c[::2])
     T.base(k).kink_system(kinks, sig, c)  # more kinks: rows for the new members only
@@ -127,7 +126,7 @@ def test_new_members_under_the_same_base_add_rows(system) -> None:  # noqa: ANN0
 def test_a_kink_matrix_made_before_g_changed_refuses_to_be_used(system) -> None:  # noqa: ANN001
     Bf, S = system
     k, kinks, sig, c, rng = _setup(system, 2, seed=3)
-    T = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=OPERATOR)
     _, M = T.base(k).kink_system(kinks, sig, c)
     k[kinks[0]] = 0.0
     T.base(k).kink_system(kinks, sig, c)
@@ -135,13 +134,13 @@ def test_a_kink_matrix_made_before_g_changed_refuses_to_be_used(system) -> None:
         M @ rng.standard_normal(kinks.size)
 
 
-def test_few_kinks_give_the_same_m_dense(system, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: ANN001
+def test_few_kinks_give_the_same_m_dense(system) -> None:  # noqa: ANN001
     Bf, S = system
     k, kinks, sig, c, _ = _setup(system, 4, seed=6)
-    T = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=OPERATOR)
     _, M = T.base(k).kink_system(kinks, sig, c)
     assert isinstance(M, KinkMatrix)
-    monkeypatch.setattr(tangent, "DENSE_KINKS", 512)
+    T.tuning = Tuning(drop_min=0, update_min=0)  # dense up to the default 512 kinks
     _, Md = T.base(k).kink_system(kinks, sig, c)
     assert isinstance(Md, np.ndarray) and np.array_equal(Md, M.dense())
 
@@ -149,18 +148,20 @@ def test_few_kinks_give_the_same_m_dense(system, monkeypatch: pytest.MonkeyPatch
 def test_dense_mode_keeps_the_per_event_m(system) -> None:  # noqa: ANN001
     Bf, S = system
     k, kinks, sig, c, _ = _setup(system, 0)
-    T = LowRankTangent(Bf, S, method="superlu", columns="dense")
+    T = LowRankTangent(Bf, S, method="superlu", columns="dense", tuning=OPERATOR)
     assert T.base(k).kink_system(kinks, sig, c) is None
 
 
 def test_lcp_on_the_kink_matrix_equals_the_lcp_on_the_dense_m(system) -> None:  # noqa: ANN001
     Bf, S = system
     k, kinks, sig, c, rng = _setup(system, 4, seed=4)
-    T = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=OPERATOR)
     _, M = T.base(k).kink_system(kinks, sig, c)
     q = rng.standard_normal(kinks.size)
-    a = complementarity.solve(M, q, faces=complementarity.FaceFactors())
-    b = complementarity.solve(M.dense(), q)
+    a = complementarity.solve(
+        M, q, faces=complementarity.FaceFactors(tuning=OPERATOR), tuning=OPERATOR
+    )
+    b = complementarity.solve(M.dense(), q, tuning=OPERATOR)
     assert a.status == b.status == "ok"
     assert np.array_equal(a.active, b.active)
     assert np.abs(a.z - b.z).max() <= 1e-10 * max(np.abs(b.z).max(), 1e-300)
@@ -174,15 +175,14 @@ def _small_prism():  # noqa: ANN202
     return partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
 
 
-def test_3d_run_with_member_g_equals_the_per_event_g(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_3d_run_with_member_g_equals_the_per_event_g() -> None:
     """A small 3D prism pulled through its peak to 10 % of it (open struts, refactors), in
     solve mode, with the member-space G and with the q × q G formed per event."""
     spec = _small_prism()
-    monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
+    solve_mode = dataclasses.replace(OPERATOR, solve_columns_min_dof=0)
     # every increment through the kink-space LCP (the fast path would take most of them)
-    a = partfrac.run(spec, face_guess="off")
-    monkeypatch.setattr(tangent, "MEMBER_G", False)
-    b = partfrac.run(spec, face_guess="off")
+    a = partfrac.run(spec, face_guess="off", tuning=solve_mode)
+    b = partfrac.run(spec, face_guess="off", tuning=dataclasses.replace(solve_mode, member_g=False))
     assert a.summary()["status"] == b.summary()["status"] == "completed"
     assert a.history.n_steps == b.history.n_steps
     Pa, Pb = a.history.column("P"), b.history.column("P")
@@ -191,16 +191,17 @@ def test_3d_run_with_member_g_equals_the_per_event_g(monkeypatch: pytest.MonkeyP
     assert a.summary()["max_energy_balance_error"] <= 1e-9
 
 
-def test_resume_with_the_member_g_is_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_resume_with_the_member_g_is_bit_for_bit() -> None:
     """The member-space G (updated by rank-1 terms as struts break) is part of the state: a
     run resumed after breaks equals the uninterrupted one bit for bit."""
     import copy
 
     from partfrac.solvers.events import EventDriver, SolverOptions
 
-    monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
     problem = partfrac.direct_tension("1A", seed=0).problem
-    opts = SolverOptions(max_rank=12, face_guess="off")  # every increment through the LCP
+    solve_mode = dataclasses.replace(OPERATOR, solve_columns_min_dof=0)
+    # every increment through the LCP
+    opts = SolverOptions(max_rank=12, face_guess="off", tuning=solve_mode)
     drv = EventDriver(problem, opts)
     full = drv.run().history.table()
     assert isinstance(drv.tangent, LowRankTangent) and drv.tangent.n_G_rank1 > 0
@@ -222,19 +223,18 @@ def test_resume_with_the_member_g_is_bit_for_bit(monkeypatch: pytest.MonkeyPatch
 
 def test_rebase_from_the_member_g_equals_h_solved_with_the_new_factor(
     system,  # noqa: ANN001
-    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """At a refactor (``REBASE``) the member-space G, a rank-1 term away from the new
+    """At a refactor (``Tuning.rebase``) the member-space G, a rank-1 term away from the new
     reference, becomes its ``H``: equal to the ``H`` solved with the new factor."""
-    monkeypatch.setattr(tangent, "REBASE", True)
+    rebasing = dataclasses.replace(OPERATOR, rebase=True)
     Bf, S = system
     k, kinks, sig, c, _ = _setup(system, 3, seed=5)
-    T = LowRankTangent(Bf, S, max_rank=3, method="superlu", columns="solve")
+    T = LowRankTangent(Bf, S, max_rank=3, method="superlu", columns="solve", tuning=rebasing)
     T.base(k).kink_system(kinks, sig, c)
     k[kinks[7]] = 0.0  # a fourth open strut: more than max_rank, the reference is refactored
     T.base(k)
     assert T.n_rebases == 1 and T.n_G_rank1 == 1
-    fresh = LowRankTangent(Bf, T.s_ref, method="superlu", columns="solve")
+    fresh = LowRankTangent(Bf, T.s_ref, method="superlu", columns="solve", tuning=OPERATOR)
     fresh.ensure(T.members)
     p = fresh.pos[T.members]
     H, H0 = T.H, fresh.H[np.ix_(p, p)]

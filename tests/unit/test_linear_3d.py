@@ -134,8 +134,7 @@ def test_many_columns_are_solved_in_blocks(stiffness_3d, monkeypatch: pytest.Mon
         monkeypatch.setattr(F, "_solve", counted(F._solve))
         for cols, sizes in ((5, [5, 5, 5, 5, 3]), (23, [23]), (100, [23])):
             calls.clear()
-            monkeypatch.setattr(linear, "SOLVE_BLOCK_BYTES", 8 * n * cols)
-            out = F.solve(B)
+            out = F.solve(B, block_bytes=8 * n * cols)
             assert calls == sizes
             assert out.shape == B.shape
             assert np.abs(out - whole).max() <= 4.4e-11 * np.abs(whole).max()

@@ -7,7 +7,7 @@ import pytest
 from helpers import free_system
 
 import partfrac
-from partfrac.solvers import tangent
+from partfrac.solvers.options import Tuning
 from partfrac.solvers.tangent import LowRankTangent
 
 # Both modes apply the same factor; they differ only in the order of the floating-point
@@ -53,11 +53,11 @@ def test_solve_columns_equal_dense_columns(system, n_open: int) -> None:  # noqa
     assert solve.W.shape[1] == 0
 
 
-def test_solve_mode_in_ensure_blocks(system, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: ANN001
+def test_solve_mode_in_ensure_blocks(system) -> None:  # noqa: ANN001
     Bf, S = system
     ref = LowRankTangent(Bf, S, method="superlu", columns="solve")
-    monkeypatch.setattr(tangent, "ENSURE_BLOCK_BYTES", 8 * Bf.shape[1] * 5)  # 5 columns
-    small = LowRankTangent(Bf, S, method="superlu", columns="solve")
+    five = Tuning(ensure_block_bytes=8 * Bf.shape[1] * 5)  # 5 columns a block
+    small = LowRankTangent(Bf, S, method="superlu", columns="solve", tuning=five)
     struts = np.arange(0, S.size, 97)
     ref.ensure(struts)
     small.ensure(struts)
@@ -71,12 +71,12 @@ def test_columns_validation(system) -> None:  # noqa: ANN001
         LowRankTangent(Bf, S, columns="sparse")
 
 
-def test_solve_mode_run_equals_dense_run(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_solve_mode_run_equals_dense_run() -> None:
     """A whole run (1A, with open struts and refactorizations) in both modes."""
     spec = partfrac.direct_tension("1A", seed=0)
     dense = partfrac.run(spec)
-    monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
-    solve = partfrac.run(spec, face_guess="off")  # the LCP's solve-mode columns throughout
+    # the LCP's solve-mode columns throughout
+    solve = partfrac.run(spec, face_guess="off", tuning=Tuning(solve_columns_min_dof=0))
     assert solve.history.n_steps == dense.history.n_steps
     P_d, P_s = dense.history.column("P"), solve.history.column("P")
     assert np.max(np.abs(P_s - P_d)) <= 1e-9 * dense.peak_load

@@ -23,6 +23,7 @@ import pytest
 from helpers import prism_800 as _prism_800
 
 import partfrac
+from partfrac.solvers.options import Tuning
 from partfrac.specimens import direct_tension
 
 
@@ -53,8 +54,8 @@ def test_the_3d_run_completes_through_the_end_of_its_path(result: partfrac.Resul
 def test_a_chatter_jump_that_finds_nothing_leaves_the_path_unchanged(
     result: partfrac.Result, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Where kinks chatter (pieces that move nothing, ``CHATTER_JUMP`` in a row) the driver
-    looks for a jump before it would stop as ``stalled``. With ``CHATTER_JUMP = 1`` it looks
+    """Where kinks chatter (pieces that move nothing, ``Tuning.chatter_jump`` in a row) the
+    driver looks for a jump before it would stop as ``stalled``. With ``chatter_jump = 1`` it looks
     at the first empty piece of this run; no lower equilibrium exists there, so the run
     must go on exactly as without the look (the case that needed it, 3D 1A seed 0 with the
     carried H, takes minutes: BENCHMARKS.md)."""
@@ -67,10 +68,9 @@ def test_a_chatter_jump_that_finds_nothing_leaves_the_path_unchanged(
         seen.append(st.zero_pieces)
         return orig(self, st, kappa)
 
-    monkeypatch.setattr(events, "CHATTER_JUMP", 1)
     monkeypatch.setattr(events.EventDriver, "_jump", spy)
     particles = _prism_800()
-    again = partfrac.run(direct_tension(particles=particles, dim=3))
+    again = partfrac.run(direct_tension(particles=particles, dim=3), tuning=Tuning(chatter_jump=1))
     assert 1 in seen  # the chatter look happened
     assert np.array_equal(again.P, result.P) and np.array_equal(again.u, result.u)
 

@@ -6,7 +6,8 @@ column again with the new factor at a refactor): the same events and the same cu
 round-off; the carried ``H`` equals the one solved
 with the new factor; and a run resumed after rebases equals the uninterrupted one bit for
 bit (``H`` is saved in the state). ``max_rank = 4`` makes a 2D specimen refactor often, and
-``SOLVE_COLUMNS_MIN_DOF = 0`` puts it in solve mode (3D specimens are there by default).
+``Tuning(solve_columns_min_dof=0)`` puts it in solve mode (3D specimens are there by default);
+``Tuning(rebase=True)`` turns the rebase on (off by default).
 """
 
 from __future__ import annotations
@@ -14,20 +15,18 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import pytest
 
 import partfrac.solvers.tangent as tangent
 from partfrac.solvers.events import EventDriver, SolverOptions
+from partfrac.solvers.options import Tuning
 from partfrac.specimens import direct_tension
 
 #: relative to the peak: as in test_solver_paths (observed differences ≈ 1e-13)
 TOL = 1e-9
 
 
-@pytest.fixture
-def solve_mode(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
-    monkeypatch.setattr(tangent, "REBASE", True)  # off by default (see tangent.REBASE)
+#: solve mode on a 2D specimen, and the rebase (off by default, see Tuning.rebase)
+REBASING = Tuning(solve_columns_min_dof=0, rebase=True)
 
 
 def _out(name: str, **options: object):  # type: ignore[no-untyped-def]
@@ -37,12 +36,10 @@ def _out(name: str, **options: object):  # type: ignore[no-untyped-def]
     return EventDriver(problem, SolverOptions(**options)).run()  # type: ignore[arg-type]
 
 
-def test_rebased_runs_equal_the_columns_solved_again(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_rebased_runs_equal_the_columns_solved_again() -> None:
     # reference: dense columns (2D default), which solves every known column again
     ref = _out("3A", max_rank=4)
-    monkeypatch.setattr(tangent, "SOLVE_COLUMNS_MIN_DOF", 0)
-    monkeypatch.setattr(tangent, "REBASE", True)  # off by default (see tangent.REBASE)
-    out = _out("3A", max_rank=4)
+    out = _out("3A", max_rank=4, tuning=REBASING)
     assert ref.status == out.status == "completed"
     assert out.n_factorizations > 10  # it did refactor (rebase) many times
     u_ref, P_ref = ref.history.column("u"), ref.history.column("P")
@@ -57,9 +54,9 @@ def test_rebased_runs_equal_the_columns_solved_again(monkeypatch: pytest.MonkeyP
     assert bal <= 1e-11
 
 
-def test_carried_h_equals_h_solved_with_the_new_factor(solve_mode: None) -> None:
+def test_carried_h_equals_h_solved_with_the_new_factor() -> None:
     problem = direct_tension("2A", seed=0).problem
-    drv = EventDriver(problem, SolverOptions(max_rank=4, face_guess="off"))
+    drv = EventDriver(problem, SolverOptions(max_rank=4, face_guess="off", tuning=REBASING))
     T = drv.tangent
     assert isinstance(T, tangent.LowRankTangent) and not T.dense
     rng = np.random.default_rng(0)
@@ -86,9 +83,9 @@ def test_carried_h_equals_h_solved_with_the_new_factor(solve_mode: None) -> None
     assert (E / np.outer(dg, dg)).max() <= 1e-5
 
 
-def test_resume_after_rebases_is_bit_for_bit(solve_mode: None) -> None:
+def test_resume_after_rebases_is_bit_for_bit() -> None:
     problem = direct_tension("3A", seed=0).problem
-    opts = SolverOptions(max_rank=4, face_guess="off")  # the LCP's low-rank H
+    opts = SolverOptions(max_rank=4, face_guess="off", tuning=REBASING)  # the LCP's low-rank H
     full = EventDriver(problem, opts).run().history.table()
     saved = {}
 

@@ -1,7 +1,7 @@
 """Skipping an increment's refinement where its residual is round-off only
 (``EventDriver._refined_enough``): fewer solves, the same curve.
 
-The reference is the same run with the refinement always done (``REFINE_SKIP = 0``). The
+The reference is the same run with the refinement always done (``Tuning(refine_skip=0)``). The
 skipped corrections are round-off (≤ 5·10⁻¹³ of the increment in the 3D 1A run), so the
 curves agree to far below any physical tolerance but not bit for bit: each event's time
 moves by round-off, and that accumulates over the run's events; 10⁻⁹ relative on the peak
@@ -17,22 +17,20 @@ from helpers import prism_800
 
 import partfrac
 import partfrac.solvers.events as events
+from partfrac.solvers.options import Tuning
 from partfrac.specimens.tension import direct_tension
 
 
-def _run(name: str, dim: int, skip: float, monkeypatch: pytest.MonkeyPatch) -> dict:
-    monkeypatch.setattr(events, "REFINE_SKIP", skip)
+def _run(name: str, dim: int, skip: float) -> dict:
     spec = direct_tension(name, dim=dim, seed=1)
-    return partfrac.run(spec, stop_fraction=0.5).summary()
+    return partfrac.run(spec, stop_fraction=0.5, tuning=Tuning(refine_skip=skip)).summary()
 
 
 @pytest.mark.parametrize(("name", "dim"), [("1A", 2), ("3A", 2)])
-def test_skipped_refinements_save_solves_and_keep_the_curve(
-    name: str, dim: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    default = events.REFINE_SKIP
-    always = _run(name, dim, 0.0, monkeypatch)
-    skipped = _run(name, dim, default, monkeypatch)
+def test_skipped_refinements_save_solves_and_keep_the_curve(name: str, dim: int) -> None:
+    default = Tuning().refine_skip
+    always = _run(name, dim, 0.0)
+    skipped = _run(name, dim, default)
     assert always["status"] == skipped["status"] == "completed"
     # until the first strut breaks, every refinement is skipped: two solves fewer per event
     assert skipped["n_solves"] < 0.8 * always["n_solves"]
@@ -51,7 +49,7 @@ def test_the_face_path_skips_refinements_after_struts_open(monkeypatch: pytest.M
     800 spheres with the fast path on (``face_guess="on"``; below 6 000 DOF it is off by
     default), whole run through its jumps: the fast increments after the first strut
     opened (``exact`` false) refine in fewer than 10 % of them (each one with
-    ``REFINE_SKIP = 0``); the same curve and energies to 1e-9 (as above); the balance at
+    ``refine_skip = 0``); the same curve and energies to 1e-9 (as above); the balance at
     round-off."""
     solves: dict[bool, list[int]] = {True: [], False: []}
     orig = events.EventDriver._face_result
@@ -65,12 +63,12 @@ def test_the_face_path_skips_refinements_after_struts_open(monkeypatch: pytest.M
     monkeypatch.setattr(events.EventDriver, "_face_result", spy)
 
     def run(skip: float) -> tuple[dict, list[int]]:
-        monkeypatch.setattr(events, "REFINE_SKIP", skip)
         solves[False].clear()
         spec = direct_tension(particles=prism_800(), dim=3)
-        return partfrac.run(spec, face_guess="on").summary(), list(solves[False])
+        out = partfrac.run(spec, face_guess="on", tuning=Tuning(refine_skip=skip))
+        return out.summary(), list(solves[False])
 
-    default = events.REFINE_SKIP
+    default = Tuning().refine_skip
     (always, after_always), (skipped, after) = run(0.0), run(default)
     assert always["status"] == skipped["status"] == "completed"
     assert len(after_always) > 100 and all(n == 1 for n in after_always)

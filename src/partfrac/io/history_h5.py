@@ -13,7 +13,8 @@ it alone (:mod:`partfrac.io.saved_run`), the truss nodes of a hybrid beam includ
 Layout (schema version :data:`SCHEMA_VERSION`)::
 
     /                       attrs: schema_version, partfrac_version, seed (-1: none),
-                                   config, summary, parameters, counters (JSON strings),
+                                   config, summary, parameters, tuning (the solver's
+                                   Tuning, also in parameters), counters (JSON strings),
                                    status, message
     /particles              centres (n, dim) mm, radii (n,) mm, box (dim,) mm,
                             removed_ids (k,): generated particles not in the mechanical system
@@ -211,6 +212,7 @@ def write_history(
             f.attrs["config"] = _json(dict(config) if config is not None else None)
             f.attrs["summary"] = _json(result.summary())
             f.attrs["parameters"] = _json(result.parameters)
+            f.attrs["tuning"] = _json(result.parameters.get("tuning"))
             f.attrs["counters"] = _json(result.counters)
             f.attrs["status"] = result.status
             f.attrs["message"] = result.message

@@ -1,4 +1,4 @@
-"""Run a loaded problem with the displacement-controlled event-driven driver."""
+"""Run a loaded problem with the driver its options name (event-driven or finite-step)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,13 @@ from partfrac.solvers.threads import single_blas_thread
 
 #: Hook called with the driver's state (after a step, or at a checkpoint).
 StateHook = Callable[[DriverState], None]
+
+#: The driver of each ``SolverOptions.driver`` (one signature: ``Driver(problem,
+#: options).run(...)``).
+DRIVERS: dict[str, type[EventDriver]] = {"events": EventDriver, "steps": StepDriver}
+#: The method each driver follows, recorded as ``parameters.solver`` beside
+#: ``parameters.driver``.
+SOLVER_OF_DRIVER = {"events": "event-driven", "steps": "finite-step"}
 
 
 def _finished(state: DriverState) -> RunOutcome:
@@ -71,7 +78,7 @@ def solve(
     if resume is not None and resume.status != "running":
         out = _finished(resume)
     else:
-        driver = StepDriver if options.driver == "steps" else EventDriver
+        driver = DRIVERS[options.driver]
         with single_blas_thread():  # the same result whatever the thread count
             out = driver(problem, options).run(
                 resume=resume,
@@ -85,13 +92,17 @@ def solve(
     params.setdefault("thickness", problem.description.get("thickness", 1.0))
     params.update(
         {
-            "solver": "event-driven",
+            # the method of the driver that ran, and its name in SolverOptions.driver
+            "solver": SOLVER_OF_DRIVER[options.driver],
+            "driver": options.driver,
             "stop_fraction": options.stop_fraction,
             "max_displacement": options.max_displacement,
             "max_step": options.max_step,
             "tol": options.tol,
             "allow_snapback": options.allow_snapback,
             "control": options.control,
+            # every field of the solution path's tuning (SolverOptions.tuning)
+            "tuning": options.tuning.as_dict(),
         }
     )
     return Result(

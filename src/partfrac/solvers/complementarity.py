@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from partfrac.errors import PartfracError
+from partfrac.solvers.tuning import DEFAULT_TUNING, Tuning
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -169,26 +170,6 @@ def _chol_factor_solve(M: FloatArray, b: FloatArray) -> tuple[FloatArray, Any] |
     return sla.cho_solve(c, b, check_finite=False), DenseFace(c)
 
 
-#: A cached face grows by bordering by at most this many indices at a time; a larger change
-#: refactors.
-GROW_MAX = 8
-#: A cached face loses at most this many indices at a time (:func:`packed_drop`, one index
-#: after the other); more refactors.
-DROP_MAX = 4
-#: ... and only from this many rows on: below, a fresh ``potrf`` of the face (gathered and
-#: packed) is about as fast as the numpy form of :func:`packed_drop` (``benchmarks/
-#: face_drop.py``, session 18, the first / the middle index removed: 3.8 / 1.8 ms against
-#: 2.9 ms at 500 rows, 6.2 / 2.9 against 6.9 at 720, 39 / 16 against 114 at 2 000). The
-#: compiled form is 5–11× faster than the numpy one; both follow the same rule, so that a
-#: run gives the same bits with and without numba.
-DROP_MIN = 500
-#: A cached face follows a change of ``G`` by :func:`chol_rank1` terms only from this many
-#: rows on (below, a fresh ``potrf`` is as fast: 10 ms both at 650 rows; 0.28 s against
-#: 0.38 s at 3 000, 1.0 against 2.8 s at 6 500; measured before session 18, when the drops
-#: used :func:`chol_rank1` too and shared this bound).
-UPDATE_MIN = 1000
-
-
 def chol_rank1(L: FloatArray, x: FloatArray, alpha: float) -> FloatArray | None:
     """The lower Cholesky factor of ``L Lᵀ + α x xᵀ``, or None if that is not positive
     definite (only possible for α < 0).
@@ -303,7 +284,7 @@ class FaceFactors:
     two, and the face of the next increment is the last one plus the strut that just reached
     its strength. Refactoring ``M_AA`` costs O(q³) per event (q ≈ 10³ softening struts in
     3D); appending a row to its factor, ``l = L⁻¹ m_Pj``, ``d = √(m_jj − lᵀl)``, costs O(q²).
-    A face that loses a few indices (at most :data:`DROP_MAX`, from :data:`DROP_MIN` rows on)
+    A face that loses a few indices (at most ``tuning.drop_max``, from ``tuning.drop_min`` rows on)
     keeps its factor too, without them (:func:`packed_drop`, O(q²) per index); ``drop`` is a
     compiled form of it (the driver passes numba's where its compiled passes run).
 
@@ -317,7 +298,15 @@ class FaceFactors:
     uninterrupted one bit for bit.
     """
 
-    def __init__(self, drop: Callable[[FloatArray, int, int], FloatArray] | None = None) -> None:
+    def __init__(
+        self,
+        drop: Callable[[FloatArray, int, int], FloatArray] | None = None,
+        *,
+        tuning: Tuning = DEFAULT_TUNING,
+    ) -> None:
+        #: when a face is grown, shrunk or updated rather than factored afresh
+        #: (``grow_max``, ``drop_max``, ``drop_min``, ``update_min``)
+        self.tuning = tuning
         #: removes one index from the packed factor (:func:`packed_drop` or its compiled
         #: form, which gives the same bits)
         self._packed_drop = packed_drop if drop is None else drop
@@ -384,9 +373,9 @@ class FaceFactors:
         """Follow a change of ``G`` by rank-1 terms, ``G' = G − Σ g gᵀ/γ``: the face block
         becomes ``M'_PP = M_PP + Σ (σ_P g_P)(σ_P g_P)ᵀ/γ`` (``σ`` the signs of the marks),
         one :func:`chol_rank1` of the factor per term (O(q²) instead of O(q³)). False where
-        it does not apply (another starting key, a face below :data:`UPDATE_MIN` rows) or the
+        it does not apply (another starting key, a face below ``tuning.update_min`` rows) or the
         updated block is not positive definite."""
-        if update is None or update.key_from != self.key or self.ids.size < UPDATE_MIN:
+        if update is None or update.key_from != self.key or self.ids.size < self.tuning.update_min:
             return False
         n = self.ids.size
         L = _unpack(self.ap, n)
@@ -450,7 +439,9 @@ class FaceFactors:
         inA = np.zeros(M.shape[0], dtype=bool)
         inA[A] = True
         lost = np.flatnonzero(~inA[self.rows])
-        if lost.size and (lost.size > DROP_MAX or self.rows.size < DROP_MIN):
+        if lost.size and (
+            lost.size > self.tuning.drop_max or self.rows.size < self.tuning.drop_min
+        ):
             return self._fresh(M, A, b)
         if lost.size:  # the face lost cached indices: drop them from the factor
             self._drop(lost)
@@ -459,7 +450,7 @@ class FaceFactors:
         inP = np.zeros(M.shape[0], dtype=bool)
         inP[self.rows] = True
         new = np.flatnonzero(inA & ~inP)
-        if new.size > GROW_MAX:
+        if new.size > self.tuning.grow_max:
             return self._fresh(M, A, b)
         rows, n = self.rows, self.rows.size
         n_final = n + new.size
@@ -701,24 +692,25 @@ def _polish(
     return None
 
 
-#: The descent (:func:`solve_descent`, on the problem scaled to a unit diagonal) stops as
-#: unbounded once ``½ zᵀMz + qᵀz < −UNBOUNDED_QP · max(|q|², 1)``: a stable minimum that low
-#: needs ``λ_min(M_AA) < 1/UNBOUNDED_QP`` (the minimum is ``−½ q_Aᵀ M_AA⁻¹ q_A``), beyond
-#: what a Cholesky factor tells from zero in double precision. Measured on 8 000 spheres
-#: (847 kinks, no stable solution): −10²⁰ after 86 evaluations, then 28 000 more to the
-#: evaluation limit (5.7 s) before this stop.
-UNBOUNDED_QP = 1e30
-
-
 class _Unbounded(Exception):
     def __init__(self, z: FloatArray) -> None:
         super().__init__("unbounded descent")
         self.z = z
 
 
-def _minimize_qp(minimize: object, Ms: FloatArray, qs: FloatArray, n: int) -> FloatArray:
-    """The minimiser L-BFGS-B reaches, or the first point below the unbounded limit."""
-    floor = -UNBOUNDED_QP * max(float(qs @ qs), 1.0)
+def _minimize_qp(
+    minimize: object, Ms: FloatArray, qs: FloatArray, n: int, unbounded: float
+) -> FloatArray:
+    """The minimiser L-BFGS-B reaches, or the first point below the unbounded limit.
+
+    The descent stops as unbounded once ``½ zᵀMz + qᵀz < −unbounded · max(|q|², 1)``
+    (``Tuning.unbounded_qp``): a stable minimum that low needs ``λ_min(M_AA) < 1/unbounded``
+    (the minimum is ``−½ q_Aᵀ M_AA⁻¹ q_A``), beyond what a Cholesky factor tells from zero in
+    double precision. Measured on 8 000 spheres (847 kinks, no stable solution) at 1e30:
+    −10²⁰ after 86 evaluations, then 28 000 more to the evaluation limit (5.7 s) before this
+    stop.
+    """
+    floor = -unbounded * max(float(qs @ qs), 1.0)
 
     def fun(z: FloatArray) -> tuple[float, FloatArray]:
         g = Ms @ z + qs
@@ -741,7 +733,9 @@ def _minimize_qp(minimize: object, Ms: FloatArray, qs: FloatArray, n: int) -> Fl
     return np.asarray(res.x)  # type: ignore[attr-defined]
 
 
-def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSolution:
+def solve_descent(
+    M: FloatArray, q: FloatArray, *, tol: float = 1e-10, tuning: Tuning = DEFAULT_TUNING
+) -> LCPSolution:
     """A local minimiser of ``½ zᵀMz + qᵀz`` on ``z ≥ 0`` by L-BFGS-B, polished on its face.
 
     Finds stable solutions that the greedy active-set order misses; an unbounded descent (no
@@ -755,7 +749,7 @@ def solve_descent(M: FloatArray, q: FloatArray, *, tol: float = 1e-10) -> LCPSol
     Ms = M / np.outer(d, d)
     qs = q / d
     with np.errstate(over="ignore", invalid="ignore"):
-        zs = _minimize_qp(minimize, Ms, qs, n)
+        zs = _minimize_qp(minimize, Ms, qs, n, tuning.unbounded_qp)
     if not np.all(np.isfinite(zs)):
         return LCPSolution(np.zeros(n), np.zeros(n, dtype=bool), "unstable")
     zmax = float(zs.max()) if n else 0.0
@@ -773,17 +767,18 @@ def solve(
     enumerate_up_to: int = 10,
     initial: NDArray[np.bool_] | None = None,
     faces: FaceFactors | None = None,
+    tuning: Tuning = DEFAULT_TUNING,
 ) -> LCPSolution:
     """A stable solution: greedy active set (warm-started from ``initial``, a guess of the
-    active set, with the face factors ``faces`` kept across calls), then descent, then
-    (small problems) every subset."""
+    active set, with the face factors ``faces`` kept across calls), then descent (its stop
+    as unbounded from ``tuning``), then (small problems) every subset."""
     sol = solve_stable(M, q, initial=initial, faces=faces)
     if sol.status != "ok" and initial is not None:
         sol = solve_stable(M, q, faces=faces)
     if sol.status == "ok":
         return sol
     Md = dense(M)
-    sol2 = solve_descent(Md, q)
+    sol2 = solve_descent(Md, q, tuning=tuning)
     if sol2.status == "ok" or q.shape[0] > enumerate_up_to:
         return sol2
     stable = [z for z, st in enumerate_all(Md, q) if st]

@@ -54,18 +54,16 @@ from numpy.typing import NDArray
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch, SplitLaw, StrutLaw
 from partfrac.solvers import complementarity
-from partfrac.solvers.driver_check import check_control
-from partfrac.solvers.fused import COMPILED_MODES, FusedPasses, StrutProducts
-from partfrac.solvers.fused import available as fused_available
+from partfrac.solvers.fused import FusedPasses, StrutProducts
 from partfrac.solvers.fused import packed_drop as fused_packed_drop
 from partfrac.solvers.fused import wanted as fused_wanted
 from partfrac.solvers.linear import (
     SingularStiffnessError,
     Whitening,
     factorize_indefinite,
-    resolve_method,
     whitening,
 )
+from partfrac.solvers.options import SolverOptions
 from partfrac.solvers.records import History, Snapshot, StrutState
 from partfrac.solvers.tangent import (
     GHOST,
@@ -81,181 +79,11 @@ from partfrac.solvers.tangent import (
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: Where no strut is open, an increment's refinement is skipped if its residual is below this
-#: share of the forces it sums (see :meth:`EventDriver._refined_enough`).
-REFINE_SKIP = 1e-11
-#: After this many empty pieces in a row (kinks chattering at one point) the driver looks
-#: for a jump (as where no increment exists); after 200 it stops with status ``stalled``.
-CHATTER_JUMP = 50
-#: The fast path of an increment (``EventDriver._face_increment``): solves with guessed faces
-#: before it leaves the increment to the kink-space complementarity problem.
-FACE_PIVOTS = 8
-#: Where the guessed faces fail, the fast path's inertia-controlled active-set search
-#: (``EventDriver._face_active_set``) changes the face at most this many times (3D 2A after
-#: its peak needs more than 64: hundreds of softening struts unload in one increment).
-FACE_ACTIVE_MAX = 1024
-#: ... and where no stable face exists, its indirect search tries every side of at most this
-#: many kinks in dispute (``EventDriver._unstable_branch``; 2⁸ solves at most).
-FACE_DISPUTED_MAX = 8
-#: The kink-space search for a snapback or an unstable branch
-#: (:func:`~partfrac.solvers.complementarity.solve_indirect`: best-first over active sets, a
-#: dense solve of a q-sized block per set tried) is only run up to this many kinks; beyond,
-#: where neither the fast path nor the LCP finds an increment, the driver jumps at fixed
-#: control to a stable equilibrium of lower energy, as where no increment exists (on 3D 2A
-#: after its peak, at q ≈ 2 700, that search had not returned after many minutes).
-INDIRECT_MAX_KINKS = 1000
-#: A kink strut's rate contradicts its side beyond this share of the largest strut rate
-#: (the same threshold below which the driver counts a strut as not moving).
-FACE_RATE_TOL = 1e-10
-#: After a miss of the fast path the next increment goes straight to the LCP, after two
-#: misses in a row the next two, and so on, doubling up to this many (a hit resets it): where
-#: the guesses keep failing (3D 1A after its peak) their solves and refactors are not paid
-#: on top of the LCP's.
-FACE_BACKOFF_MAX = 64
 #: Per strut: at-kink flag, branch and tangent on the right and on the left of the point, and
 #: the soft side (+1 right, -1 left), as ``_increment`` evaluates them
 _Sides = tuple[
     NDArray[np.bool_], NDArray[np.int8], NDArray[np.int8], FloatArray, FloatArray, NDArray[np.int8]
 ]
-
-
-@dataclass(frozen=True)
-class SolverOptions:
-    """Options of the displacement-controlled event-driven driver.
-
-    Parameters
-    ----------
-    stop_fraction
-        Stop after the peak once the load has fallen to this fraction of it, in (0, 1).
-    max_displacement
-        Stop when the control reaches this displacement, mm (None: no limit).
-    max_step
-        Largest control increment of one step, mm (None: steps end only at events).
-    tol
-        Relative equilibrium residual accepted at the end of a step (residual norm over the
-        larger of the load and the strongest strut's strength).
-    max_steps
-        Give up after this many steps (status ``max_steps``).
-    snapshot_limit
-        Field snapshots kept (evenly thinned), besides the peak and the last step.
-    allow_snapback
-        Follow the path through snapbacks (see module doc); if false, stop there.
-    linear
-        ``lowrank`` (one factor reused through low-rank changes, the default) or ``direct``
-        (factor at every event: the slow reference), see :mod:`partfrac.solvers.tangent`.
-    max_rank
-        Low-rank path: refactor once this many struts differ from the factored reference.
-    factorization
-        Sparse factorization: ``auto`` (CHOLMOD when installed, else SuperLU), ``cholmod``,
-        ``superlu`` (see :mod:`partfrac.solvers.linear`).
-    control
-        The driver (see the module doc): ``path`` (the default: load-point displacement,
-        event by event, following snapbacks under indirect control of the softening struts'
-        opening), ``displacement`` (load-point displacement only: stops with status
-        ``snapback`` where the path turns back, as a displacement-controlled machine would
-        jump), or the name of one of the problem's gauges (e.g. ``cmod``): indirect control
-        of that gauge's opening, which must increase along the whole path.
-    driver
-        ``events`` (the default: exact, one step per strut event, this module) or ``steps``
-        (finite steps of prescribed dissipation with Newton's method at each, many strut
-        changes per step: for large 3D networks, see :mod:`partfrac.solvers.steps`; control
-        ``path`` or ``displacement`` only, see :mod:`partfrac.solvers.driver_check`).
-    step_energy
-        ``steps`` driver: energy dissipated per step, N·mm (None: the fracture energy of the
-        struts crossing the middle cross-section over ``steps_per_crack``).
-    steps_per_crack
-        ``steps`` driver: steps to dissipate the fracture energy of one cross-section (the
-        default step size; more steps, smaller discretisation error).
-    allow_jumps
-        Where no quasi-static increment exists at all (the equilibrium path ends: the
-        structure would snap dynamically), jump at fixed control to a stable equilibrium of
-        lower energy and go on; the energy released is recorded (``jump_energy``). If false,
-        stop there with status ``no_increment``.
-    face_guess
-        ``auto`` (the default: on where the low-rank tangent applies its kink columns through
-        the factor, i.e. every 3D specimen), ``on`` or ``off``. The
-        fast path of an increment (:meth:`EventDriver._face_increment`): guess each kink
-        strut's side from the way it was moving, solve once with the tangent of that face
-        (:class:`~partfrac.solvers.tangent.FaceTangent`), flip the kinks whose rates
-        contradict the guess, and fall back to the kink-space complementarity problem only
-        where that does not give a consistent face with a positive definite tangent (or one
-        negative eigenvalue and a snapback).
-    compiled
-        ``auto`` (the default: where numba is installed and the network has at least
-        ``fused.FUSED_MIN_STRUTS`` = 10 000 struts, as every 3D paper specimen), ``on`` or
-        ``off``: the per-strut passes of each event (branches and tangents, event times,
-        history and forces, kinks, states) as compiled loops (:mod:`partfrac.solvers.fused`)
-        instead of numpy array passes. The same values bit for bit; ``on`` without numba is
-        an error.
-    """
-
-    stop_fraction: float = 0.1
-    max_displacement: float | None = None
-    max_step: float | None = None
-    tol: float = 1e-10
-    max_steps: int = 200_000
-    snapshot_limit: int = 200
-    allow_snapback: bool = True
-    linear: str = "lowrank"
-    max_rank: int = 48
-    factorization: str = "auto"
-    control: str = "path"
-    allow_jumps: bool = True
-    face_guess: str = "auto"
-    driver: str = "events"
-    step_energy: float | None = None
-    steps_per_crack: float = 50.0
-    compiled: str = "auto"
-
-    def __post_init__(self) -> None:
-        if self.driver not in ("events", "steps"):
-            raise ValueError(f"driver: expected 'events' or 'steps', got {self.driver!r}")
-        if self.step_energy is not None and not (self.step_energy > 0):
-            raise ValueError(
-                "step_energy: expected a positive energy per step in N·mm or None, "
-                f"got {self.step_energy!r}"
-            )
-        if not (self.steps_per_crack >= 1):
-            raise ValueError(
-                f"steps_per_crack: expected a step count >= 1, got {self.steps_per_crack!r}"
-            )
-        if not (isinstance(self.control, str) and self.control):
-            raise ValueError(
-                "control: expected 'path', 'displacement' or a gauge name such as 'cmod', "
-                f"got {self.control!r}"
-            )
-        check_control(self.driver, self.control)
-        if not (0.0 < self.stop_fraction < 1.0):
-            raise ValueError(
-                f"stop_fraction: expected a fraction in (0, 1), got {self.stop_fraction!r}"
-            )
-        if self.max_displacement is not None and not (self.max_displacement > 0):
-            raise ValueError(
-                "max_displacement: expected a positive displacement in mm or None, "
-                f"got {self.max_displacement!r}"
-            )
-        if self.max_step is not None and not (self.max_step > 0):
-            raise ValueError(
-                f"max_step: expected a positive increment in mm or None, got {self.max_step!r}"
-            )
-        if not (0.0 < self.tol < 1e-2):
-            raise ValueError(f"tol: expected a relative tolerance in (0, 1e-2), got {self.tol!r}")
-        if self.face_guess not in ("auto", "on", "off"):
-            raise ValueError(f"face_guess: expected 'auto', 'on' or 'off', got {self.face_guess!r}")
-        if self.compiled not in COMPILED_MODES:
-            raise ValueError(
-                f"compiled: expected one of {', '.join(COMPILED_MODES)}, got {self.compiled!r}"
-            )
-        if self.compiled == "on" and not fused_available():
-            raise ValueError(
-                "compiled: 'on' needs numba (pip install 'partfrac[fast]'), which is not "
-                "installed; use 'auto' or 'off'"
-            )
-        if self.linear not in ("lowrank", "direct"):
-            raise ValueError(f"linear: expected 'lowrank' or 'direct', got {self.linear!r}")
-        resolve_method(self.factorization)
-        if self.max_steps < 1:
-            raise ValueError(f"max_steps: expected a positive count, got {self.max_steps!r}")
 
 
 @dataclass
@@ -402,6 +230,8 @@ class EventDriver:
     def __init__(self, problem: Problem, options: SolverOptions | None = None) -> None:
         self.problem = problem
         self.options = SolverOptions() if options is None else options
+        #: the solution path's thresholds and switches (``SolverOptions.tuning``)
+        self.tuning = self.options.tuning
         law = problem.law
         self.law = law
         #: the law on virgin struts by closed forms, on the rest by the law (the same bits)
@@ -450,6 +280,7 @@ class EventDriver:
                 method=self.options.factorization,
                 assembler=getattr(self.tangent, "assembler", None),
                 drive_struts=self._grip,
+                tuning=self.tuning,
             )
             if on
             else None
@@ -470,13 +301,13 @@ class EventDriver:
         #: the per-strut passes as compiled loops (SolverOptions.compiled), or None: numpy
         self.fused = (
             FusedPasses(law, self._two_eta, self._d_f_band, self._d_p_band)
-            if fused_wanted(self.options.compiled, law.n_struts)
+            if fused_wanted(self.options.compiled, law.n_struts, self.tuning.fused_min_struts)
             else None
         )
         #: LCP face factors kept across increments (saved in checkpoints); with the compiled
         #: passes, indices leave them by the compiled drop (the same bits as numpy's)
         self.faces = complementarity.FaceFactors(
-            fused_packed_drop() if self.fused is not None else None
+            fused_packed_drop() if self.fused is not None else None, tuning=self.tuning
         )
         #: with the compiled passes, the hot products with ``B``, ``Bf`` and ``Bfᵀ`` as
         #: compiled loops over the struts (the same bits as scipy's; None: scipy's)
@@ -512,11 +343,15 @@ class EventDriver:
         law = self.law
         if self.options.linear == "direct":
             self.tangent: DirectTangent | LowRankTangent = DirectTangent(
-                self.Bf, law.S, method=self.options.factorization
+                self.Bf, law.S, method=self.options.factorization, tuning=self.tuning
             )
         else:
             self.tangent = LowRankTangent(
-                self.Bf, law.S, max_rank=self.options.max_rank, method=self.options.factorization
+                self.Bf,
+                law.S,
+                max_rank=self.options.max_rank,
+                method=self.options.factorization,
+                tuning=self.tuning,
             )
 
     # ------------------------------------------------------------------ pieces
@@ -594,7 +429,7 @@ class EventDriver:
         (``exact``: every base stiffness positive, as before the first strut breaks), the
         residual ``res = μ f − Bᵀ k_t (B v + μ b_c)`` of the increment (``Bv = B v``) is
         round-off; it is
-        then skipped if it is also below :data:`REFINE_SKIP` of the largest force it sums:
+        then skipped if it is also below ``tuning.refine_skip`` of the largest force it sums:
         ``max_e |B_e|_∞ |k_t,e (B v + μ b_c)_e|`` over the struts and ``|μ f|`` over the DOFs
         (measured, against the sums ``|Bᵀ| |k_t (B v + μ b_c)| + |μ f|`` at the worst DOF:
         ≤ 3·10⁻¹⁵ in the 3D 1A run, ≤ 2.4·10⁻¹³ in the 2D 3A run; the bound only guards
@@ -611,7 +446,7 @@ class EventDriver:
         rates = Bv + mu * bc if r is None else r
         force = float(np.max(self._row_absmax * np.abs(k_t * rates), initial=0.0))
         drive = abs(mu) * float(np.abs(f_drive).max(initial=0.0))
-        return bool(np.abs(res).max() <= REFINE_SKIP * max(force, drive))
+        return bool(np.abs(res).max() <= self.tuning.refine_skip * max(force, drive))
 
     def _solve_tangent(self, inc: _Increment, rhs: FloatArray) -> FloatArray:
         """Solve with the increment's tangent: the base factor plus the active kinks' low-rank
@@ -698,7 +533,7 @@ class EventDriver:
             vf, Bv = mu * vf, mu * Bv
         r = Bv + mu * bc
         rk = sig * r[kinks]
-        tol = FACE_RATE_TOL * float(np.abs(r).max(initial=0.0))
+        tol = self.tuning.face_rate_tol * float(np.abs(r).max(initial=0.0))
         bad = np.flatnonzero(np.where(on, rk < -tol, rk > tol))
         return _FaceTry(n_neg, mu, opening, k_t, rhs, vf, Bv, bad, r)
 
@@ -720,7 +555,7 @@ class EventDriver:
         the way each kink strut was moving (on, past a kink, in the same direction), one solve
         with its tangent (:class:`~partfrac.solvers.tangent.FaceTangent`), and the kinks whose
         rates contradict the guess flipped (all of them while their number falls, then the
-        first one only, as in Murty's least-index rule), at most :data:`FACE_PIVOTS` times.
+        first one only, as in Murty's least-index rule), at most ``tuning.face_pivots`` times.
 
         The result is the increment the complementarity problem would give wherever the kink
         matrix is positive definite (its solution is then unique): a face is accepted only
@@ -744,7 +579,7 @@ class EventDriver:
                 k_base, c, kinks, sides, exact, f_drive, start, drive_control
             )
 
-        for _ in range(FACE_PIVOTS):
+        for _ in range(self.tuning.face_pivots):
             ft = self._try_face(k_base, c, kinks, k_soft, sig, bc, f_drive, guess, int(snap))
             if ft is None:
                 return search()  # unavailable for this face (too far, ill-conditioned)
@@ -799,9 +634,9 @@ class EventDriver:
         indirect control (the drive's sign free, the soft kinks opening, as
         :func:`~partfrac.solvers.complementarity.solve_indirect` asks) on a face with at most
         one negative eigenvalue, from the face ``start`` with the kinks that disagree flipped
-        as in the guesses (at most :data:`FACE_PIVOTS` solves); where that cycles, every
+        as in the guesses (at most ``tuning.face_pivots`` solves); where that cycles, every
         combination of the sides of the few kinks that disagreed on the way (at most
-        :data:`FACE_DISPUTED_MAX`, the rest as in ``start``) is tried, preferring a stable
+        ``tuning.face_disputed_max``, the rest as in ``start``) is tried, preferring a stable
         face, then a snapback, then an unstable branch, then the fewest changes. The drive's
         sign is that of the soft kinks' opening on a face with one negative eigenvalue: −1 a
         snapback, +1 an unstable branch (recorded unstable). solve_indirect's best-first
@@ -830,7 +665,7 @@ class EventDriver:
         on = start.copy()
         best = kinks.size + 1
         disputed: set[int] = set()
-        for _ in range(FACE_PIVOTS):
+        for _ in range(self.tuning.face_pivots):
             ev = evaluate(on)
             if ev is None:
                 break
@@ -843,7 +678,7 @@ class EventDriver:
                 on[bad] = ~on[bad]
             else:
                 on[bad[0]] = ~on[bad[0]]
-        if not 0 < len(disputed) <= FACE_DISPUTED_MAX:
+        if not 0 < len(disputed) <= self.tuning.face_disputed_max:
             return None
         idx = np.array(sorted(disputed), dtype=np.int64)
         chosen: tuple[tuple[int, int], NDArray[np.bool_]] | None = None
@@ -891,7 +726,7 @@ class EventDriver:
         struts), dropping members that would unload until its minimiser is feasible. The
         result is accepted only as a stable consistent face (the same test as the guesses').
         None where the start is not positive definite, the face tangent is unavailable, the
-        descent is unbounded, or :data:`FACE_ACTIVE_MAX` face changes do not end it.
+        descent is unbounded, or ``tuning.face_active_max`` face changes do not end it.
         """
         face = self.face
         assert face is not None
@@ -919,15 +754,15 @@ class EventDriver:
             n_neg, v, rk, z = minimiser(on)
             if n_neg != 0:
                 return None
-            tol = FACE_RATE_TOL * max(float(np.abs(rk).max(initial=0.0)), 1e-300)
+            tol = self.tuning.face_rate_tol * max(float(np.abs(rk).max(initial=0.0)), 1e-300)
             neg = on & (z < -tol * ck)
             if not neg.any():
                 break
             on[neg] = False
             changes += 1
-            if changes > FACE_ACTIVE_MAX:
+            if changes > self.tuning.face_active_max:
                 return None
-        while changes <= FACE_ACTIVE_MAX:
+        while changes <= self.tuning.face_active_max:
             y = -sig * rk  # off the face: ≥ 0 where the kink stays on its stiff side
             cand = np.flatnonzero(~on & (y < -tol))
             if cand.size == 0:
@@ -949,7 +784,7 @@ class EventDriver:
                 )
             j = int(cand[np.argmin(y[cand])])
             on[j] = True
-            while changes <= FACE_ACTIVE_MAX:
+            while changes <= self.tuning.face_active_max:
                 changes += 1
                 n_neg, vF, rF, zF = minimiser(on)
                 if n_neg is None or n_neg > 1:
@@ -957,7 +792,9 @@ class EventDriver:
                 if n_neg == 0:
                     if not np.any(on & (zF < -tol * ck)):
                         v, rk, z = vF, rF, zF
-                        tol = FACE_RATE_TOL * max(float(np.abs(rk).max(initial=0.0)), 1e-300)
+                        tol = self.tuning.face_rate_tol * max(
+                            float(np.abs(rk).max(initial=0.0)), 1e-300
+                        )
                         break
                     d = zF - z  # towards the minimiser until a member reaches zero
                     kb, ratio = complementarity.blocking(z, d, on)
@@ -1112,7 +949,7 @@ class EventDriver:
                     self.face_backoff = 1
                     return fast
                 self.face_skip = self.face_backoff
-                self.face_backoff = min(2 * self.face_backoff, FACE_BACKOFF_MAX)
+                self.face_backoff = min(2 * self.face_backoff, self.tuning.face_backoff_max)
             self.n_face_missed += 1
         F = self.tangent.base(k_base)
         bc = self.bc if drive_control else np.zeros_like(self.bc)
@@ -1205,7 +1042,9 @@ class EventDriver:
             sig * c[kinks],
             getattr(self.tangent, "G_update", None) if kink_sys is not None else None,
         )
-        sol = complementarity.solve(M, -sig * r0k, initial=last_soft[kinks], faces=self.faces)
+        sol = complementarity.solve(
+            M, -sig * r0k, initial=last_soft[kinks], faces=self.faces, tuning=self.tuning
+        )
         if sol.status == "ok":
             first = build(1.0, sol.z, chol=sol.chol)
             if gauge is None:
@@ -1215,8 +1054,8 @@ class EventDriver:
                 return out
         if not (allow_snap and drive_control):
             return None
-        if kinks.size > INDIRECT_MAX_KINKS and gauge is None:
-            return None  # the caller jumps at fixed control (see INDIRECT_MAX_KINKS)
+        if kinks.size > self.tuning.indirect_max_kinks and gauge is None:
+            return None  # the caller jumps at fixed control (see Tuning.indirect_max_kinks)
         if gauge is None or sol.status != "ok":
             # No stable increment under the control: a snapback or an unstable branch.
             # Follow the path under indirect control of the kink struts' opening.
@@ -1798,7 +1637,7 @@ class EventDriver:
                 f_drive = np.zeros(self.Bf.shape[1])
                 drive_control = True
             if (
-                st.zero_pieces == CHATTER_JUMP
+                st.zero_pieces == self.tuning.chatter_jump
                 and drive_control
                 and opt.allow_jumps
                 and opt.allow_snapback

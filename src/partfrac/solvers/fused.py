@@ -13,7 +13,7 @@ broken struts and both unloading rules, and a whole 3D run with the kernels and 
 
 The numpy forms stay in the driver and the law: they are the oracles and the fallback where
 numba is absent. ``SolverOptions.compiled`` chooses (``auto``: the kernels where numba
-imports and the network has at least :data:`FUSED_MIN_STRUTS` struts). numba is an optional
+imports and the network has at least ``Tuning.fused_min_struts`` struts). numba is an optional
 dependency, in ``partfrac[fast]`` beside CHOLMOD.
 """
 
@@ -32,12 +32,6 @@ from partfrac.material.law import StrutLaw
 FloatArray = NDArray[np.float64]
 
 COMPILED_MODES = ("auto", "on", "off")
-#: ``auto`` compiles the passes of networks of at least this many struts only (every 3D paper
-#: specimen; not the 2D ones). Importing numba and loading its compiled kernels from the cache
-#: take ≈ 1–1.5 s per process, and the compiled passes save ≈ 0.1 µs per strut and event
-#: (``benchmarks/fused_kernels.py``: 1.2 ms per event on 3D 1A's 12 660 struts), so below
-#: this size a whole run rarely wins the start-up back (2D 3A: 5 000 struts, 700 events).
-FUSED_MIN_STRUTS = 10_000
 
 
 def _module() -> ModuleType | None:
@@ -52,12 +46,18 @@ def available() -> bool:
     return _module() is not None
 
 
-def wanted(mode: str, n_struts: int) -> bool:
+def wanted(mode: str, n_struts: int, min_struts: int) -> bool:
     """Whether a driver with ``SolverOptions.compiled = mode`` on ``n_struts`` struts uses the
-    compiled passes (numba is imported only where the size asks for it)."""
+    compiled passes: ``on``, or ``auto`` from ``min_struts`` struts on
+    (``Tuning.fused_min_struts``) where numba imports (numba is imported only where the size
+    asks for it). Importing numba and loading its compiled kernels from the cache take
+    ≈ 1–1.5 s per process, and the compiled passes save ≈ 0.1 µs per strut and event
+    (``benchmarks/fused_kernels.py``: 1.2 ms per event on 3D 1A's 12 660 struts), so below
+    10 000 struts a whole run rarely wins the start-up back (2D 3A: 5 000 struts, 700
+    events)."""
     if mode == "on":
         return True
-    return mode == "auto" and n_struts >= FUSED_MIN_STRUTS and available()
+    return mode == "auto" and n_struts >= min_struts and available()
 
 
 class FusedPasses:
@@ -209,7 +209,7 @@ class StrutProducts:
         at node ``pairs[e, 0]`` and ``+nᵀ`` at node ``pairs[e, 1]`` (``n = direction[e]``,
         DOF ``3·node + axis``) on the DOFs that ``columns`` maps to columns of ``A`` (per
         DOF, its column or −1); None in 2D (the 2D runs keep scipy's products: below
-        ``FUSED_MIN_STRUTS`` struts they are a small part of a run), where ``A`` or ``AT``
+        ``Tuning.fused_min_struts`` struts they are a small part of a run), where ``A`` or ``AT``
         is not exactly that, in that order, or where numba is absent."""
         if _module() is None or not (
             sp.isspmatrix_csr(A) and sp.isspmatrix_csr(AT) and A.has_canonical_format

@@ -50,6 +50,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.errors import PartfracError
+from partfrac.solvers.tuning import DEFAULT_TUNING
 
 FloatArray = NDArray[np.float64]
 
@@ -151,14 +152,6 @@ class BlasInfo:
 #: (:class:`SlowBlasWarning`): 3D 1A (7 252 free DOF) took 1.10–1.12× the CPU time with it,
 #: the 8 000 spheres (20 634) 1.32–1.40×, 3D 2A (62 290) 1.69× (BENCHMARKS.md, session 15)
 BLAS_WARN_MIN_DOF = 10_000
-#: The dense block (bytes) of right-hand sides that one CHOLMOD solve takes (:meth:`Factor.solve`
-#: splits more columns): the per-column cost of a multi-column solve is lowest where the block
-#: is about the size of the last-level cache (32 MiB on this machine). Measured per column at
-#: 4 / 8 / 16 / 32 / 64 / 256 MiB (session 18): 3D 1A (7 252 DOF) 0.30 / 0.26 / 0.27 / 0.30 /
-#: 0.39 / 0.62 ms, 3D 2A (62 290 DOF) 4.8 / 3.7 / 3.2 / 2.9 / 3.4 / 4.4 ms; 847 columns of the
-#: 8 000 spheres (20 634 DOF) in one solve 1.42 ms, in blocks of 64 / 128 / 256 0.85 / 0.83 /
-#: 1.01 ms.
-SOLVE_BLOCK_BYTES = 32 * 2**20
 
 
 class SlowBlasWarning(UserWarning):
@@ -224,13 +217,18 @@ class Factor:
     min_abs_pivot: float
     max_abs_pivot: float
 
-    def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+    def solve(
+        self,
+        b: NDArray[np.float64],
+        block_bytes: int = DEFAULT_TUNING.solve_block_bytes,
+    ) -> NDArray[np.float64]:
         """``K⁻¹ b`` (``b`` one vector or one column per right-hand side). CHOLMOD's solves
-        of many columns go in blocks of :data:`SOLVE_BLOCK_BYTES` (the same values to
-        round-off: CHOLMOD's sums, and so a column's last bits, depend on how many columns
-        it solves at once, as they did before with the callers' own batches)."""
+        of many columns go in blocks of ``block_bytes`` (``Tuning.solve_block_bytes``: about
+        the size of the last-level cache, where the per-column cost is lowest; the same
+        values to round-off: CHOLMOD's sums, and so a column's last bits, depend on how many
+        columns it solves at once)."""
         if b.ndim == 2 and self.method.startswith("cholmod"):
-            k = max(1, int(SOLVE_BLOCK_BYTES // (8 * max(b.shape[0], 1))))
+            k = max(1, int(block_bytes // (8 * max(b.shape[0], 1))))
             if b.shape[1] > k:
                 out = np.empty(b.shape, order="F")
                 for s in range(0, b.shape[1], k):

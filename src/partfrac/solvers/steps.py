@@ -31,7 +31,7 @@ element code does:
   the first strength. A step whose Newton iteration does not converge (the active set cycles,
   detected as a merit ``‖r‖² + φ²`` that stops halving) is retried at half the size.
 * **Where no finite step converges** (a kink with no consistent side, a snap): after
-  :data:`MAX_HALVINGS` halvings the driver takes :data:`BURST_EVENTS` exact steps of the event
+  ``tuning.max_halvings`` halvings the driver takes ``tuning.burst_events`` exact steps of the event
   driver from the same state (its complementarity machinery, snapbacks and jumps included),
   then goes on with finite steps. ``DriverState.n_bursts`` counts them.
 * **Linear algebra.** The tangent ``K_t = Bfᵀ diag(k_t) Bf`` is assembled on the fixed
@@ -39,7 +39,7 @@ element code does:
   is on every branch stable under displacement control; where it is not (snapback branches,
   diffuse softening in 3D) by CHOLMOD's simplicial LDLᵀ (SuperLU without CHOLMOD), refined
   twice. A positive definite factor is reused, as the preconditioner of CG, while at most
-  :data:`REUSE_RANK` struts differ from the ones it was built with.
+  ``tuning.reuse_rank`` struts differ from the ones it was built with.
 
 Measured (BENCHMARKS.md): the event driver stays faster on every specimen tried so far; this
 driver is the robust alternative where the event driver's complementarity problems stall.
@@ -78,21 +78,9 @@ from partfrac.solvers.linear import (
     factorize_indefinite,
 )
 from partfrac.solvers.tangent import Counters, LowRankTangent, ghost_stiffness
+from partfrac.solvers.tuning import Tuning
 
 FloatArray = NDArray[np.float64]
-
-#: Newton iterations of one step before it is retried smaller.
-MAX_NEWTON = 12
-#: Newton gives up when its merit has not halved over this many iterations.
-STAGNATION = 4
-#: Halvings of a step before the driver takes a burst of exact events instead.
-MAX_HALVINGS = 2
-#: Exact events of one burst.
-BURST_EVENTS = 10
-#: Reuse a factor (as a preconditioner) while at most this many struts differ from it.
-REUSE_RANK = 16
-#: Krylov iterations with a reused factor before the tangent is refactored.
-MAX_KRYLOV = 25
 
 
 @dataclass
@@ -106,7 +94,11 @@ class _TangentSolver:
     iteration: a fresh factor, or the last factor as the preconditioner of a Krylov method
     while only a few struts differ from the ones it was built with."""
 
-    def __init__(self, Bf: sp.csr_matrix, S: FloatArray, method: str, max_rank: int) -> None:
+    def __init__(
+        self, Bf: sp.csr_matrix, S: FloatArray, method: str, max_rank: int, tuning: Tuning
+    ) -> None:
+        #: the Krylov budget and reuse rule (``max_krylov``, ``reuse_rank``), the solves' blocks
+        self.tuning = tuning
         self.Bf = Bf
         self.BfT = Bf.T.tocsr()
         self.assembler = Assembler(Bf)
@@ -163,7 +155,9 @@ class _TangentSolver:
             def cb(_: object, count: list[int] = count) -> None:
                 count[0] += 1
 
-            x, info = spla.cg(A, b, rtol=1e-13, atol=0.0, maxiter=MAX_KRYLOV, M=M, callback=cb)
+            x, info = spla.cg(
+                A, b, rtol=1e-13, atol=0.0, maxiter=self.tuning.max_krylov, M=M, callback=cb
+            )
             self.counters.n_solves += count[0]
             if info != 0 and float(np.linalg.norm(A @ x - b)) > 1e-10 * nb:
                 return None
@@ -175,7 +169,7 @@ class _TangentSolver:
         same = self.k_fac is not None and np.array_equal(k, self.k_fac)
         if not same and self.fac_positive and self.k_fac is not None:
             diff = k != self.k_fac
-            if np.count_nonzero(diff) <= REUSE_RANK and bool(np.all(k[diff] >= 0)):
+            if np.count_nonzero(diff) <= self.tuning.reuse_rank and bool(np.all(k[diff] >= 0)):
                 x = self._cg(k, rhs)
                 if x is not None:
                     return _Solved(x, False)  # positivity of K(k) itself not established
@@ -183,7 +177,7 @@ class _TangentSolver:
             self._factor(k)
         assert self.F is not None
         self.counters.n_solves += rhs.shape[1]
-        x = self._refine(k, rhs, self.F.solve(rhs))
+        x = self._refine(k, rhs, self.F.solve(rhs, self.tuning.solve_block_bytes))
         if not self.fac_positive:
             x = self._refine(k, rhs, x)
         return _Solved(x, self.fac_positive)
@@ -203,7 +197,7 @@ class _TangentSolver:
         assert self.F is not None
         r = rhs - np.asarray(self.BfT @ (k[:, None] * (self.Bf @ x)))
         self.counters.n_solves += rhs.shape[1]
-        return x + self.F.solve(r)
+        return x + self.F.solve(r, self.tuning.solve_block_bytes)
 
 
 class StepDriver(EventDriver):
@@ -248,7 +242,9 @@ class StepDriver(EventDriver):
 
     def _make_tangent(self) -> None:
         opt = self.options
-        self.solver = _TangentSolver(self.Bf, self.law.S, opt.factorization, opt.max_rank)
+        self.solver = _TangentSolver(
+            self.Bf, self.law.S, opt.factorization, opt.max_rank, self.tuning
+        )
         # the event driver's records read the counters through ``self.tangent``
         self.tangent = self.solver  # type: ignore[assignment]
         self._events_tangent: LowRankTangent | None = None
@@ -318,7 +314,7 @@ class StepDriver(EventDriver):
             q, lam = start[0].copy(), start[1]
         cur = evaluate(q, lam)
         history: list[float] = []
-        for it in range(MAX_NEWTON):
+        for it in range(self.tuning.max_newton):
             delta, kappa, P, k, loading, r, res, phi, merit = cur
             if it == 0 and start is None:
                 # at the start point a strut on its envelope is at a kink: take it as loading
@@ -355,7 +351,8 @@ class StepDriver(EventDriver):
             alpha, cur = best
             # stagnation (the active set cycling): give up early, the step will be smaller
             history.append(cur[-1])
-            if len(history) > STAGNATION and history[-1] > 0.5 * history[-1 - STAGNATION]:
+            stall = self.tuning.stagnation
+            if len(history) > stall and history[-1] > 0.5 * history[-1 - stall]:
                 return None
             q, lam = q + alpha * dq, lam + alpha * dlam
         return None
@@ -465,14 +462,14 @@ class StepDriver(EventDriver):
             if out is None:
                 st.step_scale *= 0.5
                 st.n_halvings += 1
-                if st.n_halvings > MAX_HALVINGS:
+                if st.n_halvings > self.tuning.max_halvings:
                     # no finite step converges here (a kink with no consistent side, a
                     # snap): take the next few steps exactly, event by event
                     self._event_burst(st, on_step, checkpoint_every)
                     st.n_bursts += 1
                     if st.status != "running":
                         break
-                    st.step_scale = min(1.0, st.step_scale * 2.0**MAX_HALVINGS)
+                    st.step_scale = min(1.0, st.step_scale * 2.0**self.tuning.max_halvings)
                     st.n_halvings = 0
                     q = self._q_of(st.u, st.lam)
                     last = None
@@ -535,10 +532,12 @@ class StepDriver(EventDriver):
     def _event_burst(
         self, st: DriverState, on_step: Callable[[DriverState], None] | None, every: int
     ) -> None:
-        """:data:`BURST_EVENTS` steps of the exact event driver from the current state."""
+        """``tuning.burst_events`` steps of the exact event driver from the current state."""
         self.tangent = self._burst_tangent()
         try:
-            EventDriver._loop(self, st, on_step, None, every, max_new_steps=BURST_EVENTS)
+            EventDriver._loop(
+                self, st, on_step, None, every, max_new_steps=self.tuning.burst_events
+            )
         finally:
             self.tangent = self.solver  # type: ignore[assignment]
 
@@ -550,6 +549,7 @@ class StepDriver(EventDriver):
                 self.law.S,
                 max_rank=self.options.max_rank,
                 method=self.options.factorization,
+                tuning=self.tuning,
             )
             self.solver.counters.n_factorizations += lr.counters.n_factorizations
             lr.counters = self.solver.counters  # one count for the whole run

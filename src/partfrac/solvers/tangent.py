@@ -13,7 +13,7 @@ kink strut on its stiff side) and the kink struts' columns ``Z = K_b⁻¹ B_Kᵀ
   ``G = H_KK − H_KO C_O⁻¹ H_OK``: one sparse solve per event plus small dense algebra. When
   ``O`` outgrows ``max_rank`` the reference is refactored at the current base tangent; in
   solve mode (below) ``H`` can then be carried over by the same Woodbury formula instead of
-  solved again for every known strut (:meth:`LowRankTangent._rebase`, :data:`REBASE`,
+  solved again for every known strut (:meth:`LowRankTangent._rebase`, ``tuning.rebase``,
   off by default).
 
 Column storage. Dense columns (``W`` kept as an n_free × members array, ``Z`` copied out
@@ -25,7 +25,7 @@ is built from the multi-column solves of :meth:`LowRankTangent.ensure` (their el
 the struts that matter only), and every product with ``Z`` or ``W_O`` is one more solve with
 the factor, ``Z w = K_ref⁻¹ (B_Kᵀ w − B_Oᵀ X w)``, ``Zᵀ x = B_K y − Xᵀ B_O y`` with
 ``y = K_ref⁻¹ x``: about ``nnz(L)`` work (≈ 3 n^(4/3), see :mod:`partfrac.solvers.linear`)
-instead of ``n q``. ``columns="auto"`` uses it from :data:`SOLVE_COLUMNS_MIN_DOF` free DOFs
+instead of ``n q``. ``columns="auto"`` uses it from ``tuning.solve_columns_min_dof`` free DOFs
 on (all 3D specimens; the 2D paper specimens keep the dense columns and their results bit
 for bit).
 
@@ -37,7 +37,7 @@ known struts are computed; a base changed on a few struts (a strut breaks) is fo
 Sherman-Morrison terms, one members² pass each; only a larger change recomputes it
 (members² · |O|). ``M`` is then applied from it
 (:class:`~partfrac.solvers.complementarity.KinkMatrix`), or gathered dense where the kinks
-are few. At a refactor with :data:`REBASE` the member-space ``G`` of the new reference *is*
+are few. At a refactor with ``tuning.rebase`` the member-space ``G`` of the new reference *is*
 its ``H``.
 
 The tangent of a face. :class:`FaceTangent` solves with the tangent of one guessed face
@@ -66,34 +66,13 @@ from numpy.typing import NDArray
 from partfrac.solvers.assembly import Assembler, StrutRows
 from partfrac.solvers.complementarity import GUpdate, KinkMatrix
 from partfrac.solvers.linear import Factor, Factorizer
+from partfrac.solvers.tuning import DEFAULT_TUNING, Tuning
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 GHOST = 1e-12
 RESIDUAL = 1e-9
-#: ``columns="auto"`` keeps no dense columns from this many free DOFs on.
-SOLVE_COLUMNS_MIN_DOF = 6000
-#: Solve mode: carry ``H`` over a refactor by Woodbury (``LowRankTangent._rebase``) instead of
-#: solving for every known strut again. Off by default: exact to round-off and tested, but on
-#: 3D 1A seed 0 the round-off it changes reorders near-simultaneous events late in the
-#: softening, and the run then ends in kinks chattering (status ``stalled`` at 11-12 % of the
-#: peak) where the plain path completes (BENCHMARKS.md, session 4).
-REBASE = False
-#: Solve mode: the driver's kink matrix ``M`` viewed from a member-space ``G`` kept across
-#: events (``_LowRankBase.kink_system``) instead of a q × q ``G`` formed per event
-#: (``kink_columns``). A switch for the benchmark's plain variant.
-MEMBER_G = True
-#: Solve mode: up to this many kinks the kink matrix is gathered dense from the member-space
-#: ``G`` (see ``_LowRankBase.kink_system``).
-DENSE_KINKS = 512
-#: A change of the base on at most this many struts updates the member-space ``G`` by
-#: rank-1 terms (one members² pass each) instead of recomputing it (members² · |O|).
-RANK1_MAX = 4
-#: Row blocks of a rank-1 update of ``G`` (bytes of the temporary).
-RANK1_BLOCK_BYTES = 32 * 2**20
-#: Largest dense block (bytes) of one multi-column solve in ``ensure`` (solve mode).
-ENSURE_BLOCK_BYTES = 256 * 2**20
 
 
 def ghost_stiffness(BfT: sp.csr_matrix, S: FloatArray) -> FloatArray:
@@ -228,10 +207,12 @@ class _DirectBase:
     Bf: sp.csr_matrix
     BfT: sp.csr_matrix
     counters: Counters
+    #: CHOLMOD's multi-column solves in blocks of this many bytes (``Tuning``)
+    block_bytes: int = DEFAULT_TUNING.solve_block_bytes
 
     def _apply(self, rhs: FloatArray) -> FloatArray:
         self.counters.n_solves += rhs.shape[1] if rhs.ndim == 2 else 1
-        return self.F.solve(rhs)
+        return self.F.solve(rhs, self.block_bytes)
 
     def solve(self, rhs: FloatArray, refine: bool = True) -> FloatArray:
         if not refine:
@@ -250,7 +231,15 @@ class _DirectBase:
 class DirectTangent:
     """Assemble and factor the base tangent at every event (the reference)."""
 
-    def __init__(self, Bf: sp.csr_matrix, S: FloatArray, method: str = "superlu") -> None:
+    def __init__(
+        self,
+        Bf: sp.csr_matrix,
+        S: FloatArray,
+        method: str = "superlu",
+        *,
+        tuning: Tuning = DEFAULT_TUNING,
+    ) -> None:
+        self.tuning = tuning
         self.Bf = Bf
         self.BfT = Bf.T.tocsr()
         self.ghost = ghost_stiffness(self.BfT, S)
@@ -262,7 +251,9 @@ class DirectTangent:
     def base(self, k_base: FloatArray) -> BaseSystem:
         F = self.factorizer.factor(self.assembler.assemble(k_base, self.ghost))
         self.counters.n_factorizations += 1
-        return _DirectBase(F, k_base, self.Bf, self.BfT, self.counters)
+        return _DirectBase(
+            F, k_base, self.Bf, self.BfT, self.counters, self.tuning.solve_block_bytes
+        )
 
 
 @dataclass
@@ -365,13 +356,13 @@ class _LowRankBase:
         """Solve mode: the kink columns and ``M = diag(1/c) − Σ G Σ`` as a
         :class:`~partfrac.solvers.complementarity.KinkMatrix` on the member-space ``G`` that
         the tangent keeps (:meth:`LowRankTangent.member_G`): no q × q array per event. Where
-        the kinks are few against the known struts (at most :data:`DENSE_KINKS`, or at most
+        the kinks are few against the known struts (at most ``tuning.dense_kinks``, or at most
         half of them: late in the softening, when most known struts have unloaded), a
         product with the member-space ``G`` costs more than gathering the q × q block once,
         and ``M`` is returned dense (the same entries). None in dense mode (the 2D paper
         specimens keep the per-event ``M`` and their results bit for bit)."""
         own = self.owner
-        if own.dense or not MEMBER_G:
+        if own.dense or not own.tuning.member_g:
             return None
         own.ensure(kinks)
         Gm = own.member_G(self)
@@ -382,7 +373,7 @@ class _LowRankBase:
             X = sla.lu_solve(self.lu, own.H[self.pos_O][:, pk])
         Z = SolveColumns(own, own.Bf[kinks], own.Bf[self.O], X)
         M = KinkMatrix(Gm, pk, sig, 1.0 / c, owner=own, version=own.G_version)
-        if kinks.size <= DENSE_KINKS or 2 * kinks.size <= Gm.shape[0]:
+        if kinks.size <= own.tuning.dense_kinks or 2 * kinks.size <= Gm.shape[0]:
             return Z, M.dense()
         return Z, M
 
@@ -402,10 +393,14 @@ class LowRankTangent:
         Sparse factorization, see :func:`partfrac.solvers.linear.factorize`.
     columns
         ``dense`` (keep ``W``), ``solve`` (apply ``Z`` through the factor, store nothing of
-        size n_free × q) or ``auto`` (``solve`` from :data:`SOLVE_COLUMNS_MIN_DOF` free DOFs
+        size n_free × q) or ``auto`` (``solve`` from ``tuning.solve_columns_min_dof`` free DOFs
         on); see the module docstring.
     near_nullspace
         Near-nullspace of the free DOFs (e.g. rigid-body modes) for the iterative method.
+    tuning
+        The thresholds and switches of the solve mode (``solve_columns_min_dof``,
+        ``rebase``, ``member_g``, ``dense_kinks``, ``rank1_*``, ``ensure_block_bytes``) and
+        the multi-column solves' blocks (``solve_block_bytes``).
     """
 
     def __init__(
@@ -417,12 +412,16 @@ class LowRankTangent:
         *,
         columns: str = "auto",
         near_nullspace: FloatArray | None = None,
+        tuning: Tuning = DEFAULT_TUNING,
     ) -> None:
         if columns not in ("auto", "dense", "solve"):
             raise ValueError(f"columns: expected 'auto', 'dense' or 'solve', got {columns!r}")
+        self.tuning = tuning
         self.Bf = Bf
         self.method = method
-        self.dense = columns == "dense" or columns == "auto" and Bf.shape[1] < SOLVE_COLUMNS_MIN_DOF
+        self.dense = columns == "dense" or (
+            columns == "auto" and Bf.shape[1] < tuning.solve_columns_min_dof
+        )
         self.BfT = Bf.T.tocsr()
         self.S = S
         self.max_rank = int(max_rank)
@@ -479,7 +478,7 @@ class LowRankTangent:
         self.ensure(O)
         n = self.members.size
         changes = self._changes(O, d_O)
-        if changes is not None and self._G_n == n and changes[0].size <= RANK1_MAX:
+        if changes is not None and self._G_n == n and changes[0].size <= self.tuning.rank1_max:
             # the member-space G of the driver is B_U K_b⁻¹ B_Uᵀ of a base a few rank-1 terms
             # away from the new reference: brought there, it is the new H (no product)
             self._rank1(*changes)
@@ -554,7 +553,7 @@ class LowRankTangent:
     def apply_ref(self, rhs: FloatArray) -> FloatArray:
         """``K_ref⁻¹ rhs`` with the factor (counted as one solve per column)."""
         self.counters.n_solves += rhs.shape[1] if rhs.ndim == 2 else 1
-        return self.F.solve(rhs)
+        return self.F.solve(rhs, self.tuning.solve_block_bytes)
 
     @property
     def W(self) -> FloatArray:
@@ -594,7 +593,9 @@ class LowRankTangent:
         if not self.dense:
             self._ensure_solved(new)
             return
-        Wn = np.asfortranarray(self.F.solve(self.BfT[:, new].toarray()))
+        Wn = np.asfortranarray(
+            self.F.solve(self.BfT[:, new].toarray(), self.tuning.solve_block_bytes)
+        )
         self.counters.n_solves += new.size
         old = self.members
         n_old = old.size
@@ -612,7 +613,7 @@ class LowRankTangent:
 
     def _ensure_solved(self, new: IntArray) -> None:
         """Solve mode: ``H`` rows and columns of ``new`` from multi-column solves in blocks of
-        at most :data:`ENSURE_BLOCK_BYTES`, keeping only their elongations on the known and
+        at most ``tuning.ensure_block_bytes``, keeping only their elongations on the known and
         the new struts (``B_U W_new``), never the columns."""
         old = self.members
         n_old = old.size
@@ -620,10 +621,10 @@ class LowRankTangent:
         self._grow(n_all)
         U = np.concatenate([old, new])
         BU = self.Bf[U]
-        block = max(1, int(ENSURE_BLOCK_BYTES // (8 * max(self.Bf.shape[1], 1))))
+        block = max(1, int(self.tuning.ensure_block_bytes // (8 * max(self.Bf.shape[1], 1))))
         for start in range(0, new.size, block):
             cols = new[start : start + block]
-            Wn = self.F.solve(self.BfT[:, cols].toarray())
+            Wn = self.F.solve(self.BfT[:, cols].toarray(), self.tuning.solve_block_bytes)
             self.counters.n_solves += cols.size
             BW = np.asarray(BU @ Wn)  # (n_all, k): elongations of the struts that matter
             lo, hi = n_old + start, n_old + start + cols.size
@@ -650,7 +651,7 @@ class LowRankTangent:
         """``G = B_U K_b⁻¹ B_Uᵀ`` of the base ``base`` over every known strut (solve mode), a
         view kept across events. Under the same key (``base.g_key``) only the rows of struts
         that became known since are computed; a base that differs from the one ``G`` holds
-        for on at most :data:`RANK1_MAX` struts of the same reference (a strut breaks) is
+        for on at most ``tuning.rank1_max`` struts of the same reference (a strut breaks) is
         reached by Sherman-Morrison terms (:meth:`_rank1`, recorded in :attr:`G_update` for
         the LCP face factors); otherwise ``G = H − H_UO C_O⁻¹ H_OU`` is recomputed in full
         (one members² · |O| product). The kink block ``G_KK`` the driver needs is then a view
@@ -665,7 +666,7 @@ class LowRankTangent:
         H = self.H
         pO = base.pos_O
         changes = self._changes(base.O, base.d_O) if self.G_key != base.g_key else None
-        if changes is not None and self._G_n == n and changes[0].size <= RANK1_MAX:
+        if changes is not None and self._G_n == n and changes[0].size <= self.tuning.rank1_max:
             terms = self._rank1(*changes)
             self.G_update = GUpdate(self.G_key, terms, self.pos)
         elif self.G_key != base.g_key:
@@ -708,7 +709,7 @@ class LowRankTangent:
         symmetric (``g_i g_j`` and ``g_j g_i`` round alike)."""
         n = self._G_n
         G = self._G[:n, :n]
-        rows = max(1, int(RANK1_BLOCK_BYTES // (8 * max(n, 1))))
+        rows = max(1, int(self.tuning.rank1_block_bytes // (8 * max(n, 1))))
         terms: list[tuple[FloatArray, float]] = []
         for e, d in zip(self.pos[struts], diff, strict=True):
             g = G[e].copy()
@@ -736,7 +737,7 @@ class LowRankTangent:
         delta = s_op - self.s_ref
         O = np.flatnonzero(delta != 0.0)  # noqa: E741
         if O.size > self.max_rank:
-            if self.dense or not REBASE:
+            if self.dense or not self.tuning.rebase:
                 self._refactor(s_op)
             else:
                 self._rebase(s_op, O, delta[O])
@@ -754,35 +755,6 @@ class LowRankTangent:
         return _LowRankBase(
             self, k_base, O, pO, lu, WO, g_key=self._g_key(O, delta[O]), d_O=delta[O]
         )
-
-
-#: Face tangent: refactor once more than this many struts differ from the factored one
-#: (measured on 3D 2A, see BENCHMARKS.md: a factorization costs about 90 single solves).
-FACE_MAX_RANK = 128
-#: Face tangent: after a failed refactor (the tangent not positive definite), this many
-#: increments (:meth:`FaceTangent.cool`, once per increment) find it unavailable before the
-#: next try.
-FACE_COOLDOWN = 10
-#: Face tangent: largest condition number of the capacitance matrix accepted.
-FACE_MAX_COND = 1e12
-#: Face tangent: the guesses of one increment may differ from a fresh reference on up to this
-#: many times ``max_rank`` struts (many kinks flip at once, e.g. when a brittle strut's force
-#: is released), or on as many as :data:`FACE_COLUMN_BYTES` of columns ``Y`` hold if that is
-#: more; beyond that the increment is left to the caller.
-FACE_GROW = 4
-#: ... the memory of those columns (n_free × 8 bytes each): at 3D 2A's peak the guesses
-#: differ on 579 struts (the softening struts outside the crack band unloading at once:
-#: 3.8 s for their columns, against minutes in the kink-space LCP); 1 GiB holds 2 150 columns
-#: there, 258 on 3D 3A (520 000 free DOF), where FACE_GROW's 512 applies.
-FACE_COLUMN_BYTES = 2**30
-#: Face tangent: where a strut joining ``W`` has no column yet, this many more columns are
-#: solved in the same multi-column solve, for the struts the driver expects to join next
-#: (:meth:`FaceTangent.expect`: the nearest events). A batch of 16 costs 1.2 ms a column on
-#: the 20 600-DOF factor of 8 000 spheres against 3.9 ms for one alone (measured here); 0
-#: turns it off. The whole 8 000-sphere run side by side: 6 1.02× slower than 16 (session
-#: 16); 32 1.049× and 1.024× slower (session 18, two runs; two earlier runs that seemed to
-#: favour 32 had the base compile a kernel inside its timed run, see BENCHMARKS.md).
-FACE_PREFETCH = 16
 
 
 class FaceTangent:
@@ -806,7 +778,7 @@ class FaceTangent:
     the solve for the strut that changed branch and dense work of size n_free × |W|. Once
     ``W`` outgrows ``max_rank`` the current ``k_t`` is factored as the new reference; where
     that fails (``K_t`` is not positive definite, as on a snapback) the tangent is
-    unavailable for :data:`FACE_COOLDOWN` increments (the driver counts them with
+    unavailable for ``tuning.face_cooldown`` increments (the driver counts them with
     :meth:`cool`).
 
     A reference is factored by Cholesky; where the supernodal factorization breaks down on
@@ -817,7 +789,7 @@ class FaceTangent:
     nothing is it factored again with the ghost stiffness (:func:`ghost_stiffness`, a
     particle whose struts all carry nothing), and then :attr:`ghosted` tells the driver to
     refine against the true tangent. A capacitance ``C`` with condition beyond
-    :data:`FACE_MAX_COND` (the face at or next to a singular tangent) makes the face
+    ``tuning.face_max_cond`` (the face at or next to a singular tangent) makes the face
     unavailable too.
 
     Parameters
@@ -845,11 +817,14 @@ class FaceTangent:
         Bf: sp.csr_matrix,
         S: FloatArray,
         counters: Counters,
-        max_rank: int = FACE_MAX_RANK,
+        max_rank: int | None = None,
         method: str = "auto",
         assembler: Assembler | None = None,
         drive_struts: IntArray | None = None,
+        *,
+        tuning: Tuning = DEFAULT_TUNING,
     ) -> None:
+        self.tuning = tuning
         self.Bf = Bf
         self.BfT = Bf.T.tocsr()
         self.m = Bf.shape[0]
@@ -875,14 +850,14 @@ class FaceTangent:
         self.rows = StrutRows(Bf)
         self.factorizer = Factorizer(method)
         self.counters = counters
-        self.max_rank = int(max_rank)
+        self.max_rank = int(tuning.face_max_rank if max_rank is None else max_rank)
         self.cooldown = 0
         self.k_ref: FloatArray | None = None
         self.F: Factor | None = None
         self.ghosted = False  # the reference carries the ghost stiffness
         #: the last tangent the caller accepted (:meth:`accept`): the next reference
         self.k_good: FloatArray | None = None
-        self.prefetch = int(FACE_PREFETCH)
+        self.prefetch = int(tuning.face_prefetch)
         self._score: FloatArray | None = None  # per strut, how soon it joins W (expect)
         self.n_prefetched = 0  # columns solved ahead
         self.n_prefetch_hits = 0  # of those, taken by a strut joining W
@@ -944,7 +919,7 @@ class FaceTangent:
         self._reset()
         if F is None or F.n_negative > 0:
             self.F, self.k_ref = None, None
-            self.cooldown = FACE_COOLDOWN
+            self.cooldown = self.tuning.face_cooldown
             return False
         self.F, self.k_ref = F, k.copy()
         return True
@@ -953,7 +928,7 @@ class FaceTangent:
         """Note how soon each strut is expected to join ``W`` (per strut, smaller is sooner,
         ``inf`` never; the driver passes the parameter to each strut's next event): the next
         multi-column solve for struts joining ``W`` also solves for the
-        :data:`FACE_PREFETCH` soonest that have no column yet. Only a hint: any strut may
+        ``tuning.face_prefetch`` soonest that have no column yet. Only a hint: any strut may
         join, and one without a column is solved for then."""
         self._score = score
 
@@ -994,7 +969,9 @@ class FaceTangent:
         self._pre_ids[slots[~keep]] = -1
         ahead = ahead[self._pre_pos[ahead] < 0]  # not held: solved now
         ids = np.concatenate([miss, ahead])
-        Y = self.F.solve(np.asarray(self.Bf[ids].T.toarray())).reshape(-1, ids.size)
+        Y = self.F.solve(
+            np.asarray(self.Bf[ids].T.toarray()), self.tuning.solve_block_bytes
+        ).reshape(-1, ids.size)
         self.counters.n_solves += ids.size
         self.n_prefetched += ahead.size
         out[:, ~hit] = Y[:, : miss.size]
@@ -1014,7 +991,7 @@ class FaceTangent:
         j0 = self.members.size
         j1 = j0 + new.size
         cap = self._Y.shape[1]
-        if j1 > cap:  # more than max_rank for one increment's guesses (see FACE_GROW)
+        if j1 > cap:  # more than max_rank for one increment's guesses (see Tuning.face_grow)
             cap = max(j1, 2 * cap)
             Yc = np.zeros((self._Y.shape[0], cap), order="F")
             Yc[:, :j0] = self._Y[:, :j0]
@@ -1035,7 +1012,8 @@ class FaceTangent:
         negative eigenvalues (0: positive definite), or None where it is unavailable."""
         if self.cooldown > 0:
             return None
-        limit = max(FACE_GROW * self.max_rank, FACE_COLUMN_BYTES // (8 * self.Bf.shape[1]))
+        t = self.tuning
+        limit = max(t.face_grow * self.max_rank, t.face_column_bytes // (8 * self.Bf.shape[1]))
         # a new reference: the last accepted tangent (positive definite), not this guess;
         # kept for the next refactor too (a snapback's faces, one negative eigenvalue,
         # cannot be references: through one the reference stays the last stable face)
@@ -1072,7 +1050,7 @@ class FaceTangent:
         C[np.diag_indices_from(C)] += 1.0 / d
         ev = np.linalg.eigvalsh(C)
         big = float(np.abs(ev).max())
-        if not np.isfinite(big) or float(np.abs(ev).min()) * FACE_MAX_COND < big:
+        if not np.isfinite(big) or float(np.abs(ev).min()) * self.tuning.face_max_cond < big:
             self._lu = None
             return None
         self._lu = sla.lu_factor(C, check_finite=False)
@@ -1111,7 +1089,7 @@ class FaceTangent:
         """``K(k)⁻¹ rhs`` for the ``k`` of the last :meth:`prepare` (no refinement)."""
         assert self.F is not None
         self.counters.n_solves += 1
-        return self._woodbury(self.F.solve(rhs))
+        return self._woodbury(self.F.solve(rhs))  # one vector: no blocks
 
     def solve_strut(self, e: int, scale: float = 1.0) -> FloatArray:
         """``K(k)⁻¹ (scale · B_eᵀ)`` for strut ``e`` and the ``k`` of the last :meth:`prepare`:
@@ -1144,7 +1122,7 @@ class FaceTangent:
         else:
             self.counters.n_solves += 1
             rhs = f_drive if bc is None else f_drive - self._drive_BT @ (self.k_ref[g] * bc_g)
-            y = self.F.solve(rhs)
+            y = self.F.solve(rhs)  # one vector: no blocks
             self._memo = (f_drive.copy(), bc_g, y)
         if bc is None or self._lu is None:
             return self._woodbury(y)
