@@ -6,11 +6,11 @@ to 10 % of the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matche
 
 * ``baseline``: the face tangent solves a strut's Woodbury column when the strut joins the
   tangent's changes, one multi-column solve per increment for those struts only
-  (``tangent.FACE_PREFETCH = 0``), and the kink-space QP descent runs to L-BFGS-B's own stop
-  where it is unbounded (``complementarity.UNBOUNDED_QP = inf``);
+  (``Tuning(face_prefetch=0)``), and the kink-space QP descent runs to L-BFGS-B's own stop
+  where it is unbounded (``Tuning(unbounded_qp=inf)``);
 * ``ahead N``: the same solve also takes the columns of the N struts with the nearest events
-  (``FaceTangent.expect``), held until a strut among them joins (``FACE_PREFETCH = N``); the
-  descent stops once it is below ``−UNBOUNDED_QP · |q|²``.
+  (``FaceTangent.expect``), held until a strut among them joins (``face_prefetch = N``); the
+  descent stops once it is below ``−unbounded_qp · |q|²``.
 
 The rest of the session's changes (the drive's force and the load from the grip struts'
 columns, the kinks' branches on the kinks only, ``StrutRows``, the record's incremental
@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 import partfrac
-import partfrac.solvers.complementarity as complementarity
 from partfrac.solvers import tangent
+from partfrac.solvers.options import DEFAULT_TUNING, Tuning
 from partfrac.specimens.tension import direct_tension
 
 
@@ -109,8 +109,17 @@ def print_runs(rows: list[dict[str, Any]], extra: dict[str, Any] | None = None) 
         print("| " + " | ".join(str(c) for c in cells) + " |")
 
 
-def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
-    old = tangent.FACE_PREFETCH, complementarity.UNBOUNDED_QP
+def tuning_of(ahead: int, max_rank: int | None) -> Tuning:
+    """The tuning of the variant ``ahead`` (0: the baseline, which also lets the descent run
+    to L-BFGS-B's own stop), with the face tangent's ``max_rank`` where given."""
+    return Tuning(
+        face_prefetch=ahead,
+        unbounded_qp=np.inf if ahead == 0 else DEFAULT_TUNING.unbounded_qp,
+        face_max_rank=DEFAULT_TUNING.face_max_rank if max_rank is None else max_rank,
+    )
+
+
+def _run(spec: Any, ahead: int, stop: float, max_rank: int | None = None) -> dict[str, Any]:
     calls = [0, 0.0]
     columns = tangent.FaceTangent._columns
 
@@ -123,15 +132,12 @@ def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
             calls[0] += self.counters.n_solves > n
             calls[1] += time.process_time() - c
 
-    tangent.FACE_PREFETCH = ahead
-    complementarity.UNBOUNDED_QP = np.inf if ahead == 0 else old[1]
     tangent.FaceTangent._columns = timed  # type: ignore[method-assign]
     try:
         c0 = time.process_time()
-        res = partfrac.run(spec, stop_fraction=stop)
+        res = partfrac.run(spec, stop_fraction=stop, tuning=tuning_of(ahead, max_rank))
         cpu = time.process_time() - c0
     finally:
-        tangent.FACE_PREFETCH, complementarity.UNBOUNDED_QP = old
         tangent.FaceTangent._columns = columns  # type: ignore[method-assign]
     return {
         "variant": "baseline" if ahead == 0 else f"ahead {ahead}",
@@ -152,17 +158,15 @@ def _run(spec: Any, ahead: int, stop: float) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     add_specimen_arguments(ap)
-    ap.add_argument("--ahead", type=int, nargs="+", default=[tangent.FACE_PREFETCH])
+    ap.add_argument("--ahead", type=int, nargs="+", default=[DEFAULT_TUNING.face_prefetch])
     ap.add_argument(
         "--max-rank", type=int, default=None, help="the face tangent's max_rank (all variants)"
     )
     args = ap.parse_args(argv)
-    if args.max_rank is not None:
-        defaults = list(tangent.FaceTangent.__init__.__defaults__ or ())
-        defaults[0] = args.max_rank  # max_rank, the first parameter with a default
-        tangent.FaceTangent.__init__.__defaults__ = tuple(defaults)
     spec = spec_of(args)
-    rows = [_run(spec, 0, args.stop)] + [_run(spec, a, args.stop) for a in args.ahead if a > 0]
+    mr = args.max_rank
+    rows = [_run(spec, 0, args.stop, mr)]
+    rows += [_run(spec, a, args.stop, mr) for a in args.ahead if a > 0]
     cols = [
         ("variant", "{}"),
         ("steps", "{}"),

@@ -9,9 +9,11 @@ Runs the first ``--events`` events of a 3D direct-tension specimen twice in one 
   the true tangent, see ``EventDriver._refined_enough``), the face factor kept across
   increments and grown by bordering (``complementarity.FaceFactors``, O(q²) per event), and
   ``H`` carried over a refactor by Woodbury (``LowRankTangent._rebase``) only with
-  ``--rebase`` (off by default, see ``partfrac.solvers.tangent.REBASE``), and the kink matrix
-  ``M`` applied from a member-space ``G`` kept across events
-  (``partfrac.solvers.tangent.MEMBER_G``; plain forms the q × q ``G`` and ``M`` per event).
+  ``--rebase`` (off by default, see ``Tuning.rebase``), and the kink matrix ``M`` applied
+  from a member-space ``G`` kept across events (``Tuning.member_g``; plain forms the q × q
+  ``G`` and ``M`` per event).
+
+Each variant is a :class:`~partfrac.solvers.options.Tuning` passed in its ``SolverOptions``.
 
 ``current`` also takes the fast path of an increment (``SolverOptions.face_guess``, session
 6): the face guessed from the way each kink strut was moving, one solve with that face's
@@ -43,23 +45,26 @@ import argparse
 import copy
 import time
 
-import partfrac.solvers.complementarity as complementarity
 import partfrac.solvers.events as events
-import partfrac.solvers.tangent as tangent
 from partfrac.results.run import solve
-from partfrac.solvers.events import SolverOptions
+from partfrac.solvers.options import SolverOptions, Tuning
 from partfrac.specimens.tension import direct_tension
 
 
-def _run(problem: object, n: int, variant: str, resume: object = None) -> dict[str, float]:
-    skip, grow, rebase = events.REFINE_SKIP, complementarity.GROW_MAX, tangent.REBASE
-    member_g = tangent.MEMBER_G
-    if variant in ("plain", "dense M"):
-        tangent.MEMBER_G = False  # the kinks' G and M formed as q × q arrays per event
+def tuning_of(variant: str, rebase: bool) -> Tuning:
+    """The tuning of ``variant`` (``rebase``: carry ``H`` over refactors where allowed)."""
     if variant == "plain":
-        events.REFINE_SKIP = 0.0  # refine every increment
-        complementarity.GROW_MAX = -1  # every face factored afresh
-        tangent.REBASE = False  # every known column solved again at a refactor
+        # refine every increment, every face factored afresh, every known column solved
+        # again at a refactor, the kinks' G and M formed as q × q arrays per event
+        return Tuning(refine_skip=0.0, grow_max=-1, rebase=False, member_g=False)
+    if variant == "dense M":
+        return Tuning(rebase=rebase, member_g=False)
+    return Tuning(rebase=rebase)
+
+
+def _run(
+    problem: object, n: int, variant: str, resume: object = None, *, rebase: bool = False
+) -> dict[str, float]:
     counts: dict[str, int] = {}
     orig = events.EventDriver.run
 
@@ -79,13 +84,13 @@ def _run(problem: object, n: int, variant: str, resume: object = None) -> dict[s
             start = state.history.n_steps - 1  # type: ignore[attr-defined]
         t0, c0 = time.perf_counter(), time.process_time()
         face = "auto" if variant == "current" else "off"
-        opts = SolverOptions(max_steps=start + n, face_guess=face)
+        opts = SolverOptions(
+            max_steps=start + n, face_guess=face, tuning=tuning_of(variant, rebase)
+        )
         res = solve(problem, opts, resume=state)  # type: ignore[arg-type]
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         events.EventDriver.run = orig  # type: ignore[method-assign]
-        events.REFINE_SKIP, complementarity.GROW_MAX, tangent.REBASE = skip, grow, rebase
-        tangent.MEMBER_G = member_g
     s = res.summary()
     return {
         "events": s["n_steps"] - 1 - start,
@@ -112,7 +117,7 @@ def main() -> None:
     ap.add_argument(
         "--dense-m",
         action="store_true",
-        help="also run current with the q × q kink matrix formed per event (MEMBER_G off)",
+        help="also run current with the q × q kink matrix formed per event (member_g off)",
     )
     ap.add_argument("--skip-plain", action="store_true", help="leave the slow plain variant out")
     ap.add_argument(
@@ -123,7 +128,6 @@ def main() -> None:
         "events from it",
     )
     args = ap.parse_args()
-    tangent.REBASE = args.rebase
     problem = direct_tension(args.size, dim=3, seed=args.seed).problem
     state = None
     where = "first"
@@ -135,7 +139,7 @@ def main() -> None:
     names = [n for n in ("plain", "dense M", "LCP", "current") if n != "dense M" or args.dense_m]
     if args.skip_plain:
         names.remove("plain")
-    rows = {name: _run(problem, args.events, name, state) for name in names}
+    rows = {name: _run(problem, args.events, name, state, rebase=args.rebase) for name in names}
     ref = rows[names[0]]
     print(f"3D {args.size} seed {args.seed}, {where} {args.events} events")
     print(

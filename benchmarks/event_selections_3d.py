@@ -67,7 +67,7 @@ def plain_refined_enough(
     if not hasattr(self, "_plain_absBfT"):
         self._plain_absBfT = abs(self.BfT)
     terms = self._plain_absBfT @ np.abs(k_t * (Bv + mu * bc)) + abs(mu) * np.abs(f_drive)
-    return bool(np.abs(res).max() <= events.REFINE_SKIP * float(terms.max(initial=0.0)))
+    return bool(np.abs(res).max() <= self.tuning.refine_skip * float(terms.max(initial=0.0)))
 
 
 def plain_event_times(r: Any, ztol: float, lo: Any, hi: Any, d_ref: Any) -> Any:

@@ -93,10 +93,10 @@ def run_histogram(spec: Any, stop: float) -> tuple[dict[int, int], dict[int, flo
     secs: dict[int, float] = defaultdict(float)
     orig = linear.Factor.solve
 
-    def counted(self: Any, b: Any) -> Any:
+    def counted(self: Any, b: Any, *blocks: int) -> Any:
         q = 1 if b.ndim == 1 else int(b.shape[1])
         t0 = time.perf_counter()
-        out = orig(self, b)
+        out = orig(self, b, *blocks)
         secs[q] += time.perf_counter() - t0
         calls[q] += 1
         return out

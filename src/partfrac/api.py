@@ -52,8 +52,10 @@ def run(
         :func:`partfrac.io.checkpoint.read_checkpoint`): continue from it; the result equals
         an uninterrupted run's.
     solver_options
-        Further :class:`partfrac.solvers.events.SolverOptions` (``linear``, ``max_rank``,
-        ``factorization``, ``max_steps``, ``snapshot_limit``).
+        Further :class:`partfrac.solvers.options.SolverOptions` (``linear``, ``max_rank``,
+        ``factorization``, ``max_steps``, ``snapshot_limit``, ``driver``, ...), among them
+        ``tuning``: a :class:`partfrac.solvers.options.Tuning` (the solution path's
+        thresholds and switches, recorded in the result's ``parameters``).
     """
     options = SolverOptions(
         stop_fraction=stop_fraction,

@@ -223,7 +223,7 @@ def test_best_first_search_is_unchanged_by_the_updates(monkeypatch) -> None:  # 
 
 def test_an_unbounded_descent_stops_at_the_floor() -> None:
     """No stable solution (``M`` with a negative diagonal direction along which ``q`` pulls):
-    the descent is unbounded and stops once its value passes ``−UNBOUNDED_QP · |q|²``: 36
+    the descent is unbounded and stops once its value passes ``−unbounded_qp · |q|²``: 36
     evaluations here, against 554 before the stop (to overflow and L-BFGS-B's own stop;
     28 000, 5.7 s, on the 847-kink problem this was measured on). A problem with a stable
     solution is still solved exactly."""

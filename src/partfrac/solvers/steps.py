@@ -31,9 +31,9 @@ element code does:
   the first strength. A step whose Newton iteration does not converge (the active set cycles,
   detected as a merit ``‖r‖² + φ²`` that stops halving) is retried at half the size.
 * **Where no finite step converges** (a kink with no consistent side, a snap): after
-  ``tuning.max_halvings`` halvings the driver takes ``tuning.burst_events`` exact steps of the event
-  driver from the same state (its complementarity machinery, snapbacks and jumps included),
-  then goes on with finite steps. ``DriverState.n_bursts`` counts them.
+  ``tuning.max_halvings`` halvings the driver takes ``tuning.burst_events`` exact steps of
+  the event driver from the same state (its complementarity machinery, snapbacks and jumps
+  included), then goes on with finite steps. ``DriverState.n_bursts`` counts them.
 * **Linear algebra.** The tangent ``K_t = Bfᵀ diag(k_t) Bf`` is assembled on the fixed
   pattern and factored by CHOLMOD (SuperLU without it) where it is positive definite, which it
   is on every branch stable under displacement control; where it is not (snapback branches,
