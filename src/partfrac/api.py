@@ -6,7 +6,8 @@ from typing import Any
 
 from partfrac.results.result import Result
 from partfrac.results.run import StateHook, solve
-from partfrac.solvers.events import DriverState, SolverOptions
+from partfrac.solvers.events import DriverState
+from partfrac.solvers.options import SolverOptions
 from partfrac.specimens.tension import Specimen, direct_tension
 
 

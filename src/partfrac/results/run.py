@@ -8,7 +8,8 @@ from typing import Any
 
 from partfrac.loading.problem import Problem
 from partfrac.results.result import Result
-from partfrac.solvers.events import DriverState, EventDriver, RunOutcome, SolverOptions
+from partfrac.solvers.events import DriverState, EventDriver, RunOutcome
+from partfrac.solvers.options import SolverOptions
 from partfrac.solvers.steps import StepDriver
 from partfrac.solvers.threads import single_blas_thread
 

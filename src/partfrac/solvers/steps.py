@@ -67,7 +67,6 @@ from partfrac.solvers.events import (
     DriverState,
     EventDriver,
     RunOutcome,
-    SolverOptions,
     _restore_lowrank,
     _stop_requested,
 )
@@ -77,6 +76,7 @@ from partfrac.solvers.linear import (
     SingularStiffnessError,
     factorize_indefinite,
 )
+from partfrac.solvers.options import SolverOptions
 from partfrac.solvers.tangent import Counters, LowRankTangent, ghost_stiffness
 from partfrac.solvers.tuning import Tuning
 

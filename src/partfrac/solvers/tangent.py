@@ -801,7 +801,8 @@ class FaceTangent:
     counters
         Where factorizations and solves are counted (the driver's tangent's, shared).
     max_rank
-        Refactor once more than this many struts differ from the reference.
+        Refactor once more than this many struts differ from the reference (None:
+        ``tuning.face_max_rank``).
     method
         Sparse factorization, see :func:`partfrac.solvers.linear.factorize`.
     assembler
@@ -810,6 +811,9 @@ class FaceTangent:
     drive_struts
         The struts off which the drive's strut rates ``bc`` of :meth:`solve_drive` are zero
         (the grips' struts); all where None.
+    tuning
+        The face tangent's thresholds (``face_*``) and the multi-column solves' blocks
+        (``solve_block_bytes``).
     """
 
     def __init__(
