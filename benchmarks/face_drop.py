@@ -7,8 +7,8 @@ a face of several hundred rows and tries the next (on the 8 000 spheres of
 positive-definite faces of n rows and the index removed first, in the middle or last, this
 times (best of 7):
 
-- ``fresh``: what the face factor cache did below ``Tuning.drop_min`` rows, the block gathered, LAPACK
-  ``potrf`` (``scipy.linalg.cho_factor``) and the factor packed;
+- ``fresh``: what the face factor cache did below ``Tuning.drop_min`` rows, the block
+  gathered, LAPACK ``potrf`` (``scipy.linalg.cho_factor``) and the factor packed;
 - ``product form``: the drop up to session 17, the trailing block unpacked and updated by
   ``chol_rank1`` (the product form, a few vectorised n² passes);
 - ``numpy``: :func:`partfrac.solvers.complementarity.packed_drop`, rotations column by column;

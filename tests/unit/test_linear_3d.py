@@ -116,11 +116,12 @@ def test_whitening_needs_a_positive_definite_matrix() -> None:
 def test_many_columns_are_solved_in_blocks(stiffness_3d, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: ANN001
     """A multi-column CHOLMOD solve is split into blocks of ``block_bytes``
     (``Tuning.solve_block_bytes``; blocks that divide the columns and blocks that do not; a
-    block at least as wide as the columns is one solve), for the Cholesky and the LDLᵀ factor, and gives the unsplit solve's values
-    to round-off: CHOLMOD sums in an order that depends on how many columns it solves at
-    once (blocks of 4 in the simplicial solve, BLAS-3 in the supernodal one), so both are
-    backward-stable solves with one factor and differ by at most ≈ 2 cond(K) ε of the
-    solution (cond ≈ 10⁴ here, see the whitening test: 4.4e-12; 10× margin)."""
+    block at least as wide as the columns is one solve), for the Cholesky and the LDLᵀ
+    factor, and gives the unsplit solve's values to round-off: CHOLMOD sums in an order that
+    depends on how many columns it solves at once (blocks of 4 in the simplicial solve,
+    BLAS-3 in the supernodal one), so both are backward-stable solves with one factor and
+    differ by at most ≈ 2 cond(K) ε of the solution (cond ≈ 10⁴ here, see the whitening
+    test: 4.4e-12; 10× margin)."""
     K, _ = stiffness_3d
     n = K.shape[0]
     B = np.random.default_rng(4).standard_normal((n, 23))
