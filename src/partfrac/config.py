@@ -55,6 +55,7 @@ from types import MappingProxyType
 from typing import Any
 
 from partfrac.errors import PartfracError
+from partfrac.validation import MAGNITUDE_TEXT, SEED_EXPECTED, carried, duplicates, is_seed
 
 __all__ = [
     "COMMANDS",
@@ -132,6 +133,8 @@ def _number(expected: str, ok: Callable[[float], bool]) -> Callable[[Any], float
             raise _Bad(expected) from None
         if not (math.isfinite(x) and ok(x)):
             raise _Bad(expected)
+        if not carried(x):  # e.g. a subnormal 1e-320, or 1e308 whose products overflow
+            raise _Bad(f"{expected}, of {MAGNITUDE_TEXT}")
         return x
 
     return parse
@@ -215,7 +218,7 @@ def _paper_name(value: Any) -> str:
 
 _POS_MM = "a positive finite number in mm"
 _positive_mm = _number(_POS_MM, lambda x: x > 0)
-_seed = _integer("a non-negative integer", lambda n: n >= 0)
+_seed = _integer(SEED_EXPECTED, is_seed)
 
 
 @dataclass(frozen=True)
@@ -232,6 +235,10 @@ class Key:
 def _key(parse: Callable[[Any], Any], default: Any, doc: str, *, unset: str | None = None) -> Key:
     return Key(parse, default, doc, optional=unset is not None, unset=unset or "")
 
+
+#: Largest run file read, bytes (1 MiB): a run file is a few hundred bytes of settings; the
+#: bound refuses ``/dev/zero``-like or runaway inputs before they are read into memory.
+MAX_BYTES = 1024 * 1024
 
 COMMAND_NAMES = ("tension", "elastic", "size-effect", "paper", "generate", "bend")
 
@@ -500,7 +507,7 @@ SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
                 unset="1A, 2A, 3A (tension); 36, 72, 144 mm (bend)",
             ),
             "seeds": _key(
-                _listed(_seed, "a non-empty list of non-negative integers"),
+                _listed(_seed, f"a non-empty list of seeds, each {SEED_EXPECTED}"),
                 (0, 1, 2, 3),
                 "packing seeds",
             ),
@@ -891,6 +898,14 @@ def _cross_checks(
                         )
                 if "name" in spec and spec["name"] is None:
                     spec["name"] = "1A"
+    material = values.get("material")
+    if material is not None and material.get("E_a") is None and "E_m" in material:
+        if not carried(6.0 * material["E_m"]):
+            raise fail(
+                "material.E_m",
+                f"a modulus in MPa whose default E_a = 6 E_m is of {MAGNITUDE_TEXT} (or give E_a)",
+                material["E_m"],
+            )
     control = values.get("control")
     loading = values.get("loading") or {}
     gauge = loading.get("gauge")
@@ -948,6 +963,14 @@ def _test_defaults(
                 raise fail("size_effect.sizes", f"{what} for test = {se['test']!r}", wrong[0])
             if len(set(se["sizes"])) != len(se["sizes"]):
                 raise fail("size_effect.sizes", "each size once", list(se["sizes"]))
+        repeated = duplicates(se["seeds"])
+        if repeated:  # a realisation counted twice would weigh double in the fit
+            raise fail(
+                "size_effect.seeds",
+                "each seed once (a repeated seed repeats the same realisation)",
+                list(se["seeds"]),
+                f"repeated: {', '.join(map(str, repeated))}",
+            )
         if (se["g"] is None) != (se["g_prime"] is None):
             missing = "g_prime" if se["g_prime"] is None else "g"
             raise fail(f"size_effect.{missing}", "g and g_prime together", None)
@@ -1017,23 +1040,33 @@ def load_config(
     ``output.dir`` (default ``runs/<file name>``) must stay inside that folder unless ``out``
     overrides it.
 
+    Only a regular file of at most :data:`MAX_BYTES` (1 MiB) is read
+    (:func:`partfrac.io.files.read_bytes`): a FIFO, a device or a larger file is refused at
+    once. A UTF-8 byte order mark is skipped.
+
     Raises
     ------
     ConfigError
-        The file is missing or not UTF-8 TOML, or a key is unknown, of the wrong type or
-        out of range (naming the key, the expected and the received value).
+        The file is missing, not a regular file, too large, or not UTF-8 TOML, or a key is
+        unknown, of the wrong type or out of range (naming the key, the expected and the
+        received value).
     """
+    from partfrac.errors import InputFileError
+    from partfrac.io.files import read_bytes
+
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        raw = read_bytes(p, max_bytes=MAX_BYTES, what="run file")
     except FileNotFoundError:
         raise ConfigError(None, "no such run file", None, str(p)) from None
     except IsADirectoryError:
         raise ConfigError(None, "expected a TOML run file, got a directory", None, str(p)) from None
+    except InputFileError as exc:  # not a regular file, or too large
+        raise ConfigError(None, str(exc).removeprefix(f"{p}: "), None, str(p)) from None
     except OSError as exc:
         raise ConfigError(None, f"cannot be read ({exc.strerror})", None, str(p)) from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte order mark is skipped
     except UnicodeDecodeError as exc:
         raise ConfigError(None, f"expected UTF-8 TOML text ({exc.reason})", None, str(p)) from None
     return loads_config(text, base_dir=p.parent, out=out, source=str(p), name=p.stem)

@@ -117,6 +117,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from partfrac.errors import PartfracError
+from partfrac.validation import MAGNITUDE_TEXT, ascii_int_argument, carried
 
 if TYPE_CHECKING:
     from partfrac.analysis.size_effect import SizeEffectFit
@@ -196,6 +197,9 @@ _ENSEMBLE_KEYS = (
 )
 _BOOTSTRAP_KEYS = ("n_resamples", "seed")
 _MAX_SEEDS = 1_000_000
+#: Largest ensemble case file read, bytes (1 MiB): a case is a few hundred bytes; the bound
+#: refuses ``/dev/zero``-like or runaway inputs before they are read into memory.
+CASE_MAX_BYTES = 1024 * 1024
 #: Seconds to wait for a Dask scheduler to answer.
 _DASK_CONNECT_TIMEOUT_S = 30.0
 
@@ -233,7 +237,11 @@ class EnsembleCaseError(PartfracError, ValueError):
     ) -> None:
         self.key = key
         self.expected = expected
-        self.received = received if isinstance(received, _Said) else repr(received)
+        if isinstance(received, _Said):
+            self.received = str(received)
+        else:  # a value of a case file: a short excerpt at most
+            text = repr(received)
+            self.received = text if len(text) <= 80 else text[:77] + "..."
         self.source = source
         where = f"{source}: " if source else ""
         tail = f" ({note})" if note else ""
@@ -283,9 +291,23 @@ def _check_props(j: int, given: Any, source: str | None) -> dict[str, Any]:
             raise EnsembleCaseError(
                 f"{key}.{k}", f"a positive finite number in {_PROPS_DOC[k]}", v, source
             )
+        elif not carried(float(v)):
+            raise EnsembleCaseError(
+                f"{key}.{k}",
+                f"a positive finite number in {_PROPS_DOC[k]}, of {MAGNITUDE_TEXT}",
+                v,
+                source,
+            )
         else:
             v = float(v)
         props[k] = v
+    if given.get("E_a") is None and not carried(6.0 * props["E_m"]):
+        raise EnsembleCaseError(
+            f"{key}.E_m",
+            f"a modulus whose default E_a = 6 E_m is of {MAGNITUDE_TEXT} (or give E_a)",
+            props["E_m"],
+            source,
+        )
     return props
 
 
@@ -319,6 +341,10 @@ def _check_control(given: Any, source: str | None) -> dict[str, Any]:
             pass
         elif not (_is_number(v) and math.isfinite(v)):
             raise EnsembleCaseError(f"ensemble.control.{k}", "a finite number", v, source)
+        elif not carried(float(v)):
+            raise EnsembleCaseError(
+                f"ensemble.control.{k}", f"a finite number of {MAGNITUDE_TEXT}", v, source
+            )
         else:
             v = float(v)
         control[k] = v
@@ -429,11 +455,13 @@ class EnsembleCase:
             self, "props", tuple(_check_props(j, p, src) for j, p in enumerate(props))
         )
         object.__setattr__(self, "control", _check_control(self.control, src))
+        from partfrac.validation import SEED_EXPECTED, is_seed
+
         for key, value in (("root_seed", self.root_seed), ("bootstrap.seed", self.bootstrap_seed)):
             if key == "bootstrap.seed" and value is None:
                 continue
-            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
-                raise EnsembleCaseError(f"ensemble.{key}", "a non-negative integer", value, src)
+            if not is_seed(value):
+                raise EnsembleCaseError(f"ensemble.{key}", SEED_EXPECTED, value, src)
         if self.seeds is not None:
             object.__setattr__(
                 self, "seeds", parse_seeds(self.seeds, key="ensemble.seeds", source=src)
@@ -520,24 +548,60 @@ class EnsembleCase:
 def load_case(path: str | os.PathLike[str]) -> EnsembleCase:
     """Read and check an ensemble case from a TOML file (see the module doc).
 
+    Only a regular file of at most :data:`CASE_MAX_BYTES` (1 MiB) is read
+    (:func:`partfrac.io.files.read_bytes`): a FIFO, a device or a larger file is refused at
+    once. A UTF-8 byte order mark is skipped.
+
     Raises
     ------
     EnsembleCaseError
-        (a ``ValueError``) naming the file and the key: a missing file, malformed TOML, an
-        unknown key, or a value of the wrong kind or out of range.
+        (a ``ValueError``) naming the file and the key: a missing file, one that is not a
+        regular file or too large, malformed TOML, an unknown key, or a value of the wrong
+        kind or out of range.
     """
+    from partfrac.errors import InputFileError
+    from partfrac.io.files import read_bytes
+
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
+        raw = read_bytes(p, max_bytes=CASE_MAX_BYTES, what="ensemble case")
     except FileNotFoundError:
         raise EnsembleCaseError("case", "an existing TOML file", str(p)) from None
+    except InputFileError as exc:  # not a regular file, or too large
+        raise EnsembleCaseError(
+            "case", "a regular TOML file", _Said(str(exc).removeprefix(f"{p}: ")), str(p)
+        ) from None
+    except OSError as exc:
+        raise EnsembleCaseError(
+            "case", "a readable TOML file", _Said(exc.strerror or type(exc).__name__), str(p)
+        ) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8-sig"))  # a byte order mark is skipped
+    except UnicodeDecodeError as exc:
+        raise EnsembleCaseError("case", "UTF-8 TOML text", _Said(exc.reason), str(p)) from None
     except tomllib.TOMLDecodeError as exc:
         raise EnsembleCaseError("case", "valid TOML", _Said(str(exc)), str(p)) from None
+    except RecursionError:
+        raise EnsembleCaseError("case", "valid TOML", _Said("nested too deeply"), str(p)) from None
     return EnsembleCase.from_mapping(data, source=str(p))
 
 
-_SEED_TOKEN = re.compile(r"^(\d+)(?:-(\d+))?$")
+_SEED_TOKEN = re.compile(r"([0-9]+)(?:-([0-9]+))?", re.ASCII)
+#: What separates the tokens of a seed list: ASCII white space (one comma may also stand
+#: between two tokens, with white space around it).
+_SEED_SPACE = re.compile(r"[ \t\r\n]+", re.ASCII)
+_SEED_COMMA = re.compile(r"[ \t\r\n]*,[ \t\r\n]*", re.ASCII)
+
+
+def _seed_tokens(text: str) -> list[str]:
+    """The tokens of ``"0-9,20-29 40"``; an empty token (``"1,,2"``, ``",1"``) is refused
+    by the caller's token check, since it matches no seed."""
+    out: list[str] = []
+    text = _SEED_COMMA.sub(",", text.strip(" \t\r\n"))
+    for word in _SEED_SPACE.split(text):
+        if word:
+            out.extend(word.split(","))
+    return out
 
 
 def parse_seeds(
@@ -545,25 +609,28 @@ def parse_seeds(
 ) -> tuple[int, ...]:
     """Seed indices from ``"0-99"``, ``"0 1 2"``, ``"0-9,20-29"`` or a list of integers.
 
-    Ranges include both ends. Returns the indices sorted ascending.
+    Ranges include both ends; every seed is an integer in ``[0, 2**64)`` written in ASCII
+    digits (:data:`partfrac.validation.SEED_BOUND`). Returns the indices sorted ascending.
 
     Raises
     ------
     EnsembleCaseError
-        Naming the token at fault: not a non-negative integer or range, a range that runs
-        backwards, a seed given twice, none at all, or more than 1,000,000.
+        Naming the token at fault: not a seed or a range of seeds (an empty token between
+        two commas, a sign, a digit of another script, a seed of 2**64 or more), a range
+        that runs backwards, a seed given twice, none at all, or more than 1,000,000.
     """
+    from partfrac.validation import SEED_EXPECTED, duplicates, is_seed
 
     def bad(expected: str, got: Any) -> EnsembleCaseError:
         return EnsembleCaseError(key, expected, got, source)
 
     if isinstance(seeds, str):
-        tokens: list[Any] = [t for t in re.split(r"[,\s]+", seeds.strip()) if t]
+        tokens: list[Any] = _seed_tokens(seeds)
     elif isinstance(seeds, Iterable):
         tokens = []
         for item in seeds:
             if isinstance(item, str):
-                tokens.extend(t for t in re.split(r"[,\s]+", item.strip()) if t)
+                tokens.extend(_seed_tokens(item))
             else:
                 tokens.append(item)
     else:
@@ -571,17 +638,23 @@ def parse_seeds(
     out: list[int] = []
     for t in tokens:
         if isinstance(t, bool) or not isinstance(t, int | str | np.integer):
-            raise bad("non-negative integers", t)
+            raise bad(SEED_EXPECTED, t)
         if isinstance(t, int | np.integer):
-            if t < 0:
-                raise bad("non-negative integers", int(t))
+            if not is_seed(t):
+                raise bad(SEED_EXPECTED, int(t))
             out.append(int(t))
             continue
-        m = _SEED_TOKEN.match(t)
+        m = _SEED_TOKEN.fullmatch(t)
         if m is None:
-            raise bad("a non-negative integer or a range such as 0-99 (both ends included)", t)
+            what = "an empty seed between commas" if t == "" else t
+            raise bad(
+                f"{SEED_EXPECTED} in ASCII digits or a range such as 0-99 (both ends included)",
+                _Said(what) if t == "" else what,
+            )
         lo = int(m.group(1))
         hi = lo if m.group(2) is None else int(m.group(2))
+        if not is_seed(hi):
+            raise bad(f"each seed {SEED_EXPECTED}", t)
         if hi < lo:
             raise bad("a range whose end is not below its start", t)
         if hi - lo + len(out) >= _MAX_SEEDS:
@@ -589,10 +662,10 @@ def parse_seeds(
         out.extend(range(lo, hi + 1))
     if not out:
         raise bad("at least one seed index", seeds)
-    uniq, counts = np.unique(np.array(out, dtype=np.int64), return_counts=True)
-    if np.any(counts > 1):
-        raise bad("each seed once", _Said(f"{uniq[counts > 1][:10].tolist()} repeated"))
-    return tuple(int(s) for s in uniq)
+    repeated = duplicates(out)
+    if repeated:
+        raise bad("each seed once", _Said(f"{sorted(repeated)[:10]} repeated"))
+    return tuple(sorted(out))
 
 
 # ---------------------------------------------------------------------------- realisations
@@ -1717,10 +1790,10 @@ def run_size_effect(
         first = next((r for r in records if r["size"] == size), None)
         if first is None or not first["peak_load"] > 0:
             continue
-        with (summary.out_dir / first["name"] / "curve.csv").open(encoding="utf-8") as fh:
-            names = fh.readline().strip().split(",")
-            table = np.loadtxt(fh, delimiter=",", ndmin=2)
-        u, P = table[:, names.index("u")], table[:, names.index("P")]
+        from partfrac.io.run_files import read_curve_csv
+
+        columns = read_curve_csv(summary.out_dir / first["name"] / "curve.csv")
+        u, P = columns["u"], columns["P"]
         label = f"{size} (seed {first['seed']}), d = {first['depth']:g} mm"
         curves[label] = normalized_curve(u, P)
     data, _ = _fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))
@@ -1777,12 +1850,14 @@ def _write_summary(
 
 
 # ---------------------------------------------------------------------------- command line
+
+
 def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--workers``, ``--scheduler`` and ``--retries`` (for ``partfrac size-effect`` too)."""
     eng = parser.add_argument_group("parallel runs")
     eng.add_argument(
         "--workers",
-        type=int,
+        type=ascii_int_argument,
         default=None,
         metavar="N",
         help="processes of the local pool (default: the number of CPUs); 1 runs in this process",
@@ -1796,7 +1871,7 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     )
     eng.add_argument(
         "--retries",
-        type=int,
+        type=ascii_int_argument,
         default=1,
         metavar="N",
         help="reruns of a realisation whose worker died or that raised (default 1)",
