@@ -6,7 +6,8 @@ from typing import Any
 
 from partfrac.results.result import Result
 from partfrac.results.run import StateHook, solve
-from partfrac.solvers.events import DriverState, SolverOptions
+from partfrac.solvers.events import DriverState
+from partfrac.solvers.options import SolverOptions
 from partfrac.specimens.tension import Specimen, direct_tension
 
 
@@ -52,8 +53,10 @@ def run(
         :func:`partfrac.io.checkpoint.read_checkpoint`): continue from it; the result equals
         an uninterrupted run's.
     solver_options
-        Further :class:`partfrac.solvers.events.SolverOptions` (``linear``, ``max_rank``,
-        ``factorization``, ``max_steps``, ``snapshot_limit``).
+        Further :class:`partfrac.solvers.options.SolverOptions` (``linear``, ``max_rank``,
+        ``factorization``, ``max_steps``, ``snapshot_limit``, ``driver``, ...), among them
+        ``tuning``: a :class:`partfrac.solvers.options.Tuning` (the solution path's
+        thresholds and switches, recorded in the result's ``parameters``).
     """
     options = SolverOptions(
         stop_fraction=stop_fraction,
