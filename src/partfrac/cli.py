@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from partfrac.errors import PartfracError
 from partfrac.paper import AGGREGATE_TO_MATRIX, BETA, E_M, F_T, G_F, G_FACTOR, G_PRIME_FACTOR, GAMMA
+from partfrac.validation import ascii_int_argument
 
 if TYPE_CHECKING:
     from partfrac.config import RunConfig
@@ -169,23 +170,11 @@ def _real(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
-def _integer(text: str) -> int:
-    """An integer in ASCII digits (``--dim``, ``--props``: their choices are checked after)."""
-    from partfrac.validation import ascii_int
-
-    try:
-        return ascii_int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer in ASCII digits, got {text!r}"
-        ) from None
-
-
 # ---------------------------------------------------------------------------- parser pieces
 def _add_dim(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument(
         "--dim",
-        type=_integer,
+        type=ascii_int_argument,
         choices=[2, 3],
         default=None,
         help="2 (circles in an L x d rectangle) or 3 (spheres in an L x d x d prism, the 2D "
@@ -606,7 +595,7 @@ def _add_beam(p: argparse.ArgumentParser) -> None:
     )
     beam.add_argument(
         "--props",
-        type=_integer,
+        type=ascii_int_argument,
         choices=[1, 2, 3],
         default=1,
         help="the paper's matrix property set: 1 (G_f = 0.024 N/mm, f_t = 3 MPa), 2 (0.024, "
@@ -724,7 +713,7 @@ def _add_bend_study(p: argparse.ArgumentParser) -> None:
     bend = p.add_argument_group("notched beams (--test bend)")
     bend.add_argument(
         "--props",
-        type=_integer,
+        type=ascii_int_argument,
         choices=[1, 2, 3],
         default=None,
         help="the paper's matrix property set 1, 2 or 3 (default 1); --Gf/--ft override it",
@@ -1147,9 +1136,10 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
         remove_checkpoint,
     )
     from partfrac.io.progress import Progress
-    from partfrac.io.run_files import inside, write_run
+    from partfrac.io.run_files import inside
     from partfrac.run_directory import checkpoint_guard, for_config, run_outputs
     from partfrac.run_directory import fingerprint as config_fingerprint
+    from partfrac.run_writer import write_run_files
     from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
@@ -1217,7 +1207,7 @@ def _tension_config(cfg: RunConfig, *, quiet: bool, resume_dir: Path | None = No
                 state is not None and state.status != "running"
             ):
                 run_dir.resumable = checkpoint_path  # the finished run, should a write fail
-            write_run(
+            write_run_files(
                 out,
                 result,
                 specimen.particles,
@@ -1556,8 +1546,8 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
     """Build the beam of a bend configuration; the job runs it and writes every file."""
     import partfrac
     from partfrac.io.progress import Progress
-    from partfrac.io.run_files import write_run
     from partfrac.run_directory import fingerprint, for_config, run_outputs
+    from partfrac.run_writer import write_run_files
     from partfrac.solvers.driver_check import check_law
     from partfrac.solvers.events import SolverOptions
 
@@ -1577,7 +1567,7 @@ def _bend_config(cfg: RunConfig, *, quiet: bool) -> Job:
         progress = Progress(specimen.name, enabled=not quiet and sys.stderr.isatty())
         with progress:
             result = partfrac.run(specimen, **control, on_step=progress)
-        write_run(
+        write_run_files(
             out,
             result,
             specimen.particles,
@@ -1722,8 +1712,9 @@ def _fit_report(data: Mapping[str, Any], out: Path, n_runs: int | None = None) -
 def _fit_table_job(table: Path, out: Path, *, d_a: float, f_u: float, quiet: bool) -> Job:
     import json
 
-    from partfrac.analysis.size_effect import fit_size_effect, read_size_table
+    from partfrac.analysis.size_effect import fit_size_effect
     from partfrac.io.files import atomic_path, inside, jsonable
+    from partfrac.io.size_table import read_size_table
 
     d, sigma_N = read_size_table(table)
     fit = fit_size_effect(d, sigma_N, d_a=d_a, f_u=f_u)  # SizeEffectFitError: a ValueError

@@ -119,7 +119,7 @@ from numpy.typing import NDArray
 from partfrac.analysis.bootstrap import BOOTSTRAP_METHOD, SizeEffectBootstrap, bootstrap_size_effect
 from partfrac.errors import PartfracError
 from partfrac.paper import AGGREGATE_TO_MATRIX, MAX_AGGREGATE
-from partfrac.validation import MAGNITUDE_TEXT, carried
+from partfrac.validation import MAGNITUDE_TEXT, ascii_int_argument, carried
 
 if TYPE_CHECKING:
     from partfrac.plots.ensemble_plots import SizeEffectSeries
@@ -865,9 +865,10 @@ def _attempt(task: _Task) -> dict[str, Any]:
     from partfrac.api import run
     from partfrac.io.done_marker import write_done
     from partfrac.io.particles_csv import write_particles_csv
-    from partfrac.io.run_files import write_curve_csv, write_run, write_summary_json
+    from partfrac.io.run_files import write_curve_csv, write_summary_json
+    from partfrac.run_writer import write_run_files
     from partfrac.specimens.tension import direct_tension
-    from partfrac.studies import _run_record
+    from partfrac.studies import run_record
 
     r = task.realisation
     out = Path(task.out_dir)
@@ -890,13 +891,15 @@ def _attempt(task: _Task) -> dict[str, Any]:
             result = run(spec, **task.control)
             summary = result.summary()
             if task.figures:
-                files = sorted(p.name for p in write_run(tmp, result, spec.particles).values())
+                files = sorted(
+                    p.name for p in write_run_files(tmp, result, spec.particles).values()
+                )
             else:
                 write_curve_csv(tmp / "curve.csv", result)
                 write_summary_json(tmp / "summary.json", result)
                 write_particles_csv(tmp / "particles.csv", spec.particles)
                 files = ["curve.csv", "particles.csv", "summary.json"]
-            record = _run_record(r.name, r.size, r.seed, spec, result)  # as the studies
+            record = run_record(r.name, r.size, r.seed, spec, result)  # as the studies
             record.update(
                 {
                     "index": r.index,
@@ -1578,7 +1581,7 @@ def run_size_effect(
         are left out of the fit.
     """
     from partfrac.analysis.peak import normalized_curve
-    from partfrac.studies import _fit_and_write
+    from partfrac.studies import fit_and_write
 
     props = dict(specimen_kwargs or {})
     case = EnsembleCase(
@@ -1610,7 +1613,7 @@ def run_size_effect(
         u, P = columns["u"], columns["P"]
         label = f"{size} (seed {first['seed']}), d = {first['depth']:g} mm"
         curves[label] = normalized_curve(u, P)
-    data, _ = _fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))
+    data, _ = fit_and_write(records, curves, summary.out_dir, d_a=case.d_a, f_u=case.f_u_of(0))
     data["n_failed"] = summary.n_failed
     data["failed"] = [dict(f) for f in summary.failed]
     return data
@@ -1664,16 +1667,6 @@ def _write_summary(
 
 
 # ---------------------------------------------------------------------------- command line
-def _int_arg(text: str) -> int:
-    """An integer flag in ASCII digits (its range is checked by :func:`check_engine`)."""
-    from partfrac.validation import ascii_int
-
-    try:
-        return ascii_int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer in ASCII digits, got {text!r}"
-        ) from None
 
 
 def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
@@ -1681,7 +1674,7 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     eng = parser.add_argument_group("parallel runs")
     eng.add_argument(
         "--workers",
-        type=_int_arg,
+        type=ascii_int_argument,
         default=None,
         metavar="N",
         help="processes of the local pool (default: the number of CPUs); 1 runs in this process",
@@ -1695,7 +1688,7 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     )
     eng.add_argument(
         "--retries",
-        type=_int_arg,
+        type=ascii_int_argument,
         default=1,
         metavar="N",
         help="reruns of a realisation whose worker died or that raised (default 1)",

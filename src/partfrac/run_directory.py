@@ -404,8 +404,8 @@ class RunDirectory:
         )
 
     def _write_manifest(self) -> None:
-        from partfrac import __version__
         from partfrac.io.files import atomic_path
+        from partfrac.version import __version__
 
         data = {
             "command": self.command,
@@ -419,9 +419,9 @@ class RunDirectory:
 
 
 def run_outputs(cfg: RunConfig) -> list[str]:
-    """The files :func:`partfrac.io.run_files.write_run` writes for ``cfg``'s ``[output]``
+    """The files :func:`partfrac.run_writer.write_run_files` writes for ``cfg``'s ``[output]``
     (``history.h5`` and ``vtk/`` only where they are on)."""
-    from partfrac.io.run_files import RUN_FILES
+    from partfrac.run_writer import RUN_FILES
 
     output = cfg["output"]
     names = [n for role, n in RUN_FILES.items() if role != "history" or output["history"]]

@@ -14,6 +14,7 @@ import pytest
 
 from partfrac.solvers import complementarity
 from partfrac.solvers.complementarity import enumerate_all, solve, solve_descent, solve_stable
+from partfrac.solvers.options import Tuning
 
 TOL = 1e-9
 
@@ -222,7 +223,7 @@ def test_best_first_search_is_unchanged_by_the_updates(monkeypatch) -> None:  # 
 
 def test_an_unbounded_descent_stops_at_the_floor() -> None:
     """No stable solution (``M`` with a negative diagonal direction along which ``q`` pulls):
-    the descent is unbounded and stops once its value passes ``−UNBOUNDED_QP · |q|²``: 36
+    the descent is unbounded and stops once its value passes ``−unbounded_qp · |q|²``: 36
     evaluations here, against 554 before the stop (to overflow and L-BFGS-B's own stop;
     28 000, 5.7 s, on the 847-kink problem this was measured on). A problem with a stable
     solution is still solved exactly."""
@@ -245,8 +246,9 @@ def test_an_unbounded_descent_stops_at_the_floor() -> None:
 
         return minimize(f, *args, **kwargs)
 
-    z = complementarity._minimize_qp(counting, M, q, n)
-    assert 0.5 * z @ M @ z + q @ z < -complementarity.UNBOUNDED_QP * float(q @ q)
+    unbounded = Tuning().unbounded_qp
+    z = complementarity._minimize_qp(counting, M, q, n, unbounded)
+    assert 0.5 * z @ M @ z + q @ z < -unbounded * float(q @ q)
     assert calls[0] <= 100
     assert solve_descent(M, q).status == "unstable"
     Mp = M.copy()

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import pytest
 
-from partfrac.analysis.size_effect import TABLE_MAX_BYTES, SizeTableError, read_size_table
 from partfrac.config import MAX_BYTES as RUN_FILE_MAX_BYTES
 from partfrac.config import ConfigError, load_config
 from partfrac.ensemble import CASE_MAX_BYTES, EnsembleCaseError, load_case
 from partfrac.io.particles_csv import MAX_BYTES as PARTICLES_MAX_BYTES
 from partfrac.io.particles_csv import ParticleFileError, read_particles_csv
+from partfrac.io.size_table import TABLE_MAX_BYTES, SizeTableError, read_size_table
 
 CASE = '[ensemble]\ntest = "tension"\nsizes = ["1A"]\nroot_seed = 7\nseeds = "0"\n'
 RUN = '[run]\ncommand = "tension"\n[specimen]\nname = "1B"\n'
