@@ -265,14 +265,18 @@ def object_digest(
 
 
 def _objects(root: Any) -> Iterator[Any]:
+    """Every group and dataset of ``root``, opened one at a time (a dataset kept open keeps
+    its chunk cache: holding all of them at once took 80 MB on a 2D 3A run's 31 MB file)."""
     import h5py
 
     yield root
-    found: list[Any] = []
-    root.visititems(lambda _name, obj: found.append(obj))
-    for obj in found:
+    names: list[str] = []
+    root.visit(names.append)
+    for name in names:
+        obj = root[name]
         if isinstance(obj, h5py.Group | h5py.Dataset):
             yield obj
+        del obj
 
 
 def seal(root: Any) -> None:
