@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from partfrac.errors import PartfracError
+from partfrac.paper import AGGREGATE_TO_MATRIX, BETA, E_M, F_T, G_F, G_FACTOR, G_PRIME_FACTOR, GAMMA
 from partfrac.validation import ascii_int_argument
 
 if TYPE_CHECKING:
@@ -218,17 +219,20 @@ def _add_material(p: argparse.ArgumentParser) -> None:
     mat.add_argument(
         "--Gf",
         type=_real,
-        default=0.024,
-        help="fracture energy of the matrix layer G_f, N/mm (default 0.024 = 24 N/m)",
+        default=G_F,
+        help=f"fracture energy of the matrix layer G_f, N/mm (default {G_F} = 24 N/m)",
     )
     mat.add_argument(
-        "--ft", type=_real, default=3.0, help="tensile strength of the matrix f_t, MPa (default 3)"
+        "--ft",
+        type=_real,
+        default=F_T,
+        help=f"tensile strength of the matrix f_t, MPa (default {F_T:g})",
     )
     mat.add_argument(
         "--Em",
         type=_real,
-        default=30000.0,
-        help="Young's modulus of the matrix E_m, MPa (default 30000)",
+        default=E_M,
+        help=f"Young's modulus of the matrix E_m, MPa (default {E_M:g})",
     )
     mat.add_argument(
         "--Ea",
@@ -246,15 +250,15 @@ def _add_material(p: argparse.ArgumentParser) -> None:
     mat.add_argument(
         "--beta",
         type=_real,
-        default=1.65,
+        default=BETA,
         help="influence-zone factor: struts join particles with L < beta (r_i + r_j) "
-        "(dimensionless, default 1.65)",
+        f"(dimensionless, default {BETA})",
     )
     mat.add_argument(
         "--gamma",
         type=_real,
-        default=0.9,
-        help="particle-segment factor L_i = gamma r_i (dimensionless, default 0.9)",
+        default=GAMMA,
+        help=f"particle-segment factor L_i = gamma r_i (dimensionless, default {GAMMA})",
     )
     mat.add_argument(
         "--thickness", type=_real, default=1.0, help="specimen thickness b, mm (default 1)"
@@ -683,13 +687,13 @@ def _add_beam_material(p: argparse.ArgumentParser) -> None:
         "--beta",
         type=_real,
         default=None,
-        help="influence-zone factor (dimensionless, default 1.65)",
+        help=f"influence-zone factor (dimensionless, default {BETA})",
     )
     mat.add_argument(
         "--gamma",
         type=_real,
         default=None,
-        help="particle-segment factor (dimensionless, default 0.9)",
+        help=f"particle-segment factor (dimensionless, default {GAMMA})",
     )
     mat.add_argument("--thickness", type=_real, default=None, help="thickness b, mm (default 1)")
 
@@ -730,15 +734,16 @@ def _add_bend_study(p: argparse.ArgumentParser) -> None:
         "--g",
         type=_positive_float,
         default=None,
-        help="LEFM geometry factor g(a0/d) of Eq. 11, with --g-prime (default: 6.07 for the "
+        help="LEFM geometry factor g(a0/d) of Eq. 11, with --g-prime (default: "
+        f"{G_FACTOR} for the "
         "paper's geometry, else computed)",
     )
     bend.add_argument(
         "--g-prime",
         type=_positive_float,
         default=None,
-        help="its derivative g'(a0/d) of Eq. 12, with --g (default: 35.2 for the paper's "
-        "geometry, else computed)",
+        help=f"its derivative g'(a0/d) of Eq. 12, with --g (default: {G_PRIME_FACTOR} for the "
+        "paper's geometry, else computed)",
     )
     bend.add_argument(
         "--E",
@@ -1411,7 +1416,12 @@ def _size_effect_config(
     from partfrac.material.law import Matrix
 
     m = cfg["material"]
-    Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
+    Matrix(
+        m["G_f"],
+        m["f_t"],
+        m["E_m"],
+        AGGREGATE_TO_MATRIX * m["E_m"] if m["E_a"] is None else m["E_a"],
+    )
 
     def job() -> int:
         if engine is None:
@@ -1613,7 +1623,12 @@ def _bend_size_effect_config(
     control = dict(cfg["control"])
     SolverOptions(**control)
     m = cfg["material"]
-    Matrix(m["G_f"], m["f_t"], m["E_m"], 6.0 * m["E_m"] if m["E_a"] is None else m["E_a"])
+    Matrix(
+        m["G_f"],
+        m["f_t"],
+        m["E_m"],
+        AGGREGATE_TO_MATRIX * m["E_m"] if m["E_a"] is None else m["E_a"],
+    )
     workers = 1 if engine is None else int(engine["workers"])  # never a scheduler (checked)
     f_u = m["f_t"] if se["f_u"] is None else se["f_u"]
     from partfrac.bend_studies import check_beams

@@ -6,8 +6,8 @@ analysis; neither imports the other), then specimens (composition), then the top
 the data flows through it: config; the runs (api, run_signals, run_size, run_lock,
 run_directory, run_writer, and the package's own lazy re-exports); the studies (studies,
 bend_studies, ensemble); cli last. The material layer is the strut law on arrays and must not
-know the network. ``errors``, ``version`` and ``validation`` import nothing and anyone may
-import them. No module takes part in an import cycle, counting the lazy imports inside
+know the network. ``errors``, ``version``, ``validation`` and ``paper`` import nothing and
+anyone may import them. No module takes part in an import cycle, counting the lazy imports inside
 functions.
 
 Imports are read from the source with ``ast`` (:mod:`source_imports`).
@@ -26,6 +26,7 @@ RANK = {
     "errors": -1,  # the error base classes: anyone may import them
     "version": -1,  # the version string: anyone may import it
     "validation": -1,  # the range of single input values (imports nothing of partfrac)
+    "paper": -1,  # the paper's constants (imports nothing of partfrac)
     "geometry": 0,
     "network": 1,
     "material": 2,
@@ -149,3 +150,8 @@ def test_the_layers_exist() -> None:
     for layer in RANK:
         if layer:
             assert (SRC / layer).is_dir() or (SRC / f"{layer}.py").is_file(), layer
+
+
+def test_paper_constants_import_nothing_of_partfrac() -> None:
+    """paper.py holds plain values: anyone may import it, so it imports nothing of partfrac."""
+    assert [i.module for i in IMPORTS["partfrac.paper"]] == []
