@@ -1,4 +1,4 @@
-"""Prototype of a finite-step driver whose steps cost a few sparse solves (3D direct tension).
+"""Prototype: finite dissipation steps solved by Krylov iterations (3D tension), what a step costs.
 
 What it measures, per specimen (3D direct tension, ``direct_tension(name, dim=3, seed=0)``):
 
@@ -46,6 +46,38 @@ Run (the machine's load is printed beside the timings)::
 
 No number is fitted to a target or written in: every row is measured in the run that prints
 it, except the projection rows, which say what they extrapolate from.
+
+Measured 2026-12-24, 2 cores shared with other jobs (load average beside each row),
+``--matrix tangent --refactor-its 40``, ``--tol 1e-8``, ``--inner-rtol 1e-6``:
+
+=========================  ========  =======  ========  ========  =========  ===========
+K0 (CHOLMOD), load 2.3-3.7  spheres   DOF      factor s  nnz(L)    solve ms   iteration ms
+=========================  ========  =======  ========  ========  =========  ===========
+1A                          2 876    7 252     0.019     374 272    0.32       0.43
+8 000 prism                 7 996   20 634     0.074   1 618 615    1.30       1.59
+2A                         23 097   62 290     0.512   7 340 210    9.39      10.34
+exponent in spheres                              1.57       1.43                  1.53
+=========================  ========  =======  ========  ========  =========  ===========
+
+* 3D 1A, ΔG = 1.69 N·mm (steps_per_crack 50), load 4.0-4.8: completed (10 % of the peak),
+  1 330 steps of which 75 bursts of exact events (≈ 750 event steps), 17 923 Krylov solves,
+  260 200 iterations (128 per step before the peak, 202 after), 155 factorizations of the
+  preconditioner, energy-balance error ≤ 4.6e-5, wall 313 s (the event driver: 15.4 s).
+  Against the event driver: peak −0.00 %, u at peak −0.47 %, dissipation at the stop
+  −0.02 %, pre-peak load difference < 0.005 % of the peak.
+* 3D 1A, ΔG = 8.47 N·mm (steps_per_crack 10), load 2.1-2.8: not faster (933 steps, 45 % of
+  the peak after the peak at 300 s: Newton fails and halves the steps; 601 iterations per
+  step after the peak).
+* 3D 2A, ΔG = 7.04 N·mm, load 2.3-3.7: stopped at 480 s before the peak (156 steps, 17 507 N
+  and rising), 150 iterations per step, 14.7 ms per iteration in the loop, bursts 131 s of
+  the 500 s, peak RSS 3.0 GB.
+* K0 alone as the preconditioner (``--refactor-its 0``) on 1A, 150 s: 218 iterations per
+  step before the peak, 1 243 after (194 steps, to 93 % of the peak after it); the secant
+  matrix (``--matrix secant --refactor-its 30 --max-newton 40 --inner-rtol 1e-4``): the
+  steps shrink (335 steps to 3 468 N, before the peak, in 150 s; 50 solves per step).
+* Projection (1 330 steps × 150 iterations × the fitted time per iteration): 2A 50 min
+  (target 2), 64 000 spheres 168 min, 3A 857 min (target 30); the time per iteration alone
+  grows as N^1.53 (target exponent of the whole run 1.4). Missed by far more than 2×.
 """
 
 from __future__ import annotations
