@@ -55,6 +55,8 @@ __all__ = [
     "one_line",
     "open_regular",
     "seal",
+    "seal_dataset",
+    "seal_groups",
     "verify",
     "walk",
 ]
@@ -284,6 +286,45 @@ def seal(root: Any) -> None:
     its content as stored. Call it once the file is complete."""
     for obj in _objects(root):
         obj.attrs[DIGEST_ATTR] = object_digest(obj)
+
+
+def seal_dataset(ds: Any, data: np.ndarray, attrs: dict[str, str] | None = None) -> None:
+    """Set the attributes ``attrs`` (strings), then :data:`DIGEST_ATTR`, on the dataset ``ds``
+    just created from the array ``data`` and without attributes; the digest is computed from
+    ``data`` and ``attrs`` themselves: nothing is read back from the file. It is the one
+    :func:`object_digest` computes from the stored dataset, since h5py stores ``data``
+    unconverted when its dtype and shape are kept, and a string attribute reads back as the
+    same string.
+
+    Raises
+    ------
+    ValueError
+        If the dataset's dtype or shape is not ``data``'s (h5py converted it).
+    """
+    if ds.dtype != data.dtype or ds.shape != data.shape:
+        raise ValueError(
+            f"{ds.name}: stored as {ds.dtype} {ds.shape}, not as the array written "
+            f"({data.dtype} {data.shape})"
+        )
+    attrs = {} if attrs is None else attrs
+    for name, value in attrs.items():
+        ds.attrs[name] = value
+    ds.attrs[DIGEST_ATTR] = object_digest(ds, data, attrs)
+
+
+def seal_groups(root: Any) -> None:
+    """Set :data:`DIGEST_ATTR` on the file ``root`` (open for writing) and on every group in
+    it, from their attributes and member names (no dataset is opened or read). Call it once
+    the file is complete, its datasets sealed by :func:`seal_dataset`."""
+    import h5py
+
+    stack = [root]
+    while stack:
+        group = stack.pop()
+        for name in group:
+            if group.get(name, getclass=True) is h5py.Group:
+                stack.append(group[name])
+        group.attrs[DIGEST_ATTR] = object_digest(group)
 
 
 def verify(

@@ -69,7 +69,12 @@ from numpy.typing import NDArray
 
 from partfrac.geometry.particles import Particles
 from partfrac.io.files import atomic_path, jsonable
-from partfrac.io.history_checks import MAX_HISTORY_BYTES, HistoryFileError, seal
+from partfrac.io.history_checks import (
+    MAX_HISTORY_BYTES,
+    HistoryFileError,
+    seal_dataset,
+    seal_groups,
+)
 from partfrac.io.history_schema import (
     COUNT_COLUMNS,
     LAW_FLOATS,
@@ -102,18 +107,27 @@ def _json(value: Any) -> str:
     return json.dumps(jsonable(value), allow_nan=False)
 
 
+def _dataset(group: Any, name: str, data: Any, unit: str | None = None, **kw: Any) -> None:
+    """The dataset ``name`` of ``group`` holding ``data`` (with its ``unit`` attribute if
+    given; ``kw``: h5py's storage options), sealed by its digest computed from the array
+    written, not read back."""
+    arr = np.asarray(data)
+    ds = group.create_dataset(name, data=arr, **kw)
+    seal_dataset(ds, arr, {} if unit is None else {"unit": unit})
+
+
 def _resizable(group: Any, name: str, data: np.ndarray, unit: str | None = None) -> None:
     """A chunked dataset that can grow along its first axis (appendable)."""
     data = np.asarray(data)
     chunk_rows = max(1, min(int(data.shape[0]) if data.ndim else 1, 4096))
-    ds = group.create_dataset(
+    _dataset(
+        group,
         name,
-        data=data,
+        data,
+        unit,
         maxshape=(None, *data.shape[1:]),
         chunks=(chunk_rows, *data.shape[1:]),
     )
-    if unit is not None:
-        ds.attrs["unit"] = unit
 
 
 def _field(group: Any, name: str, data: np.ndarray, unit: str, compress: bool = False) -> None:
@@ -121,8 +135,7 @@ def _field(group: Any, name: str, data: np.ndarray, unit: str, compress: bool = 
     float fields are stored plain: their bits do not compress (gzip saves ~15 % of them at
     five times the writing time)."""
     kw: dict[str, Any] = {"compression": "gzip", "shuffle": True} if compress else {}
-    ds = group.create_dataset(name, data=np.asarray(data), **kw)
-    ds.attrs["unit"] = unit
+    _dataset(group, name, data, unit, **kw)
 
 
 def _counts(name: str, values: FloatArray) -> NDArray[np.int64]:
@@ -194,38 +207,38 @@ def write_history(
             f.attrs["status"] = result.status
             f.attrs["message"] = result.message
             g = f.create_group("particles")
-            g.create_dataset("centres", data=parts.centres).attrs["unit"] = "mm"
-            g.create_dataset("radii", data=parts.radii).attrs["unit"] = "mm"
-            g.create_dataset("box", data=parts.box.lengths).attrs["unit"] = "mm"
-            g.create_dataset("removed_ids", data=np.asarray(problem.removed_ids, dtype=np.int64))
+            _dataset(g, "centres", parts.centres, "mm")
+            _dataset(g, "radii", parts.radii, "mm")
+            _dataset(g, "box", parts.box.lengths, "mm")
+            _dataset(g, "removed_ids", np.asarray(problem.removed_ids, dtype=np.int64))
             g = f.create_group("network")
             g.attrs.update({"beta": net.beta, "gamma": net.gamma, "thickness": net.thickness})
-            g.create_dataset("centres", data=net.particles.centres).attrs["unit"] = "mm"
-            g.create_dataset("radii", data=net.particles.radii).attrs["unit"] = "mm"
-            g.create_dataset("box", data=net.particles.box.lengths).attrs["unit"] = "mm"
-            g.create_dataset("truss", data=is_truss)
-            g.create_dataset("pairs", data=np.asarray(net.pairs, dtype=np.int64))
-            g.create_dataset("node_ids", data=np.asarray(net.node_ids, dtype=np.int64))
+            _dataset(g, "centres", net.particles.centres, "mm")
+            _dataset(g, "radii", net.particles.radii, "mm")
+            _dataset(g, "box", net.particles.box.lengths, "mm")
+            _dataset(g, "truss", is_truss)
+            _dataset(g, "pairs", np.asarray(net.pairs, dtype=np.int64))
+            _dataset(g, "node_ids", np.asarray(net.node_ids, dtype=np.int64))
             for name, unit in STRUT_GEOMETRY.items():
-                g.create_dataset(name, data=getattr(net, name)).attrs["unit"] = unit
+                _dataset(g, name, getattr(net, name), unit)
             g = f.create_group("law")
             g.attrs["G_f"] = float(law.G_f)
             g.attrs["secant"] = int(bool(law.secant))
             for name, unit in LAW_FLOATS.items():
                 data = np.asarray(getattr(law, name), dtype=np.float64)
-                g.create_dataset(name, data=data).attrs["unit"] = unit
-            g.create_dataset("snapback", data=_flag(law.snapback))
+                _dataset(g, name, data, unit)
+            _dataset(g, "snapback", _flag(law.snapback))
             if law.elastic is not None:
-                g.create_dataset("elastic", data=_flag(law.elastic))
+                _dataset(g, "elastic", _flag(law.elastic))
             g = f.create_group("problem")
             g.attrs["n_particles_total"] = int(problem.n_particles_total)
             g.attrs["n_removed"] = int(problem.n_removed)
             g.attrs["description"] = _json(problem.description)
-            g.create_dataset("prescribed", data=np.asarray(problem.prescribed, dtype=np.int64))
-            g.create_dataset("pattern", data=np.asarray(problem.pattern, dtype=np.float64))
+            _dataset(g, "prescribed", np.asarray(problem.prescribed, dtype=np.int64))
+            _dataset(g, "pattern", np.asarray(problem.pattern, dtype=np.float64))
             sets = g.create_group("node_sets")
             for name, members in problem.node_sets.items():
-                sets.create_dataset(name, data=np.asarray(members, dtype=np.int64))
+                _dataset(sets, name, np.asarray(members, dtype=np.int64))
             g = f.create_group("steps")
             g.attrs["gauges"] = json.dumps(list(hist.gauges))
             for col in hist.columns:
@@ -255,7 +268,7 @@ def write_history(
                 _field(s, "state", snap.state, "StrutState", compress=True)
                 damage = law.dissipated_energy(snap.kappa) / energy
                 _field(s, "damage", damage, "1", compress=True)
-            seal(f)
+            seal_groups(f)
     return path
 
 
