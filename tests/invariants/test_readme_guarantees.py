@@ -1,6 +1,7 @@
-"""The README's *Exit codes and guarantees* names, beside each guarantee, the tests that check
-it: every test module and test function named there must exist, so a renamed or deleted test
-cannot leave a promise without its check."""
+"""The documentation's *Exit codes and guarantees* (``docs/guarantees.md``, linked from the
+README) names, beside each guarantee, the tests that check it: every test module and test
+function named there must exist, so a renamed or deleted test cannot leave a promise without
+its check."""
 
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _section() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    start = text.index("## Exit codes and guarantees")
+    """The page from its title to its next section (``## Verification``)."""
+    text = (ROOT / "docs" / "guarantees.md").read_text(encoding="utf-8")
+    start = text.index("# Exit codes and guarantees")
     end = text.index("\n## ", start + 1)
     return text[start:end]
 
@@ -31,7 +33,7 @@ def _references(section: str) -> list[tuple[str, str | None]]:
             if path:
                 module = path if path.startswith("tests/") else f"tests/unit/{path}"
             if module is None:
-                raise AssertionError(f"README: {ref!r} continues no module")
+                raise AssertionError(f"docs/guarantees.md: {ref!r} continues no module")
             out.append((module, name or None))
     return out
 
@@ -51,7 +53,7 @@ def test_every_guarantee_names_a_test_that_exists() -> None:
             missing.append(module)
         elif name is not None and name not in _test_names(path):
             missing.append(f"{module}::{name}")
-    assert not missing, f"README names tests that do not exist: {missing}"
+    assert not missing, f"docs/guarantees.md names tests that do not exist: {missing}"
 
 
 def test_every_row_of_the_tables_names_a_test() -> None:

@@ -172,7 +172,7 @@ def zero_energy_nodes(
     Cholesky factor exists even when it is singular: ``K_ff + σI = Pᵀ L D Lᵀ P``. For each
     pivot ``d_k`` below :data:`MODE_CANDIDATE_RTOL` of the largest, ``w = Pᵀ L⁻ᵀ e_k`` is a
     candidate mode: ``wᵀ (K_ff + σI) w = d_k``, so a small pivot means a vector of small
-    energy (a mode spread over many DOFs has a pivot up to σ |w|²/w_k², far above σ, which
+    energy (a mode spread over many DOFs has a pivot up to ``σ |w|²/w_k²``, far above σ, which
     is why candidates are taken well above the shift). A candidate is a zero-energy mode if
     its energy in the *unshifted* stiffness, computed from the strut elongations
     ``Σ_e S_e (B w)_e² / |w|²`` (non-negative, no cancellation), is below ``rtol`` times the

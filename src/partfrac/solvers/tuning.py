@@ -107,7 +107,7 @@ class Tuning:
     #: member-space ``G`` (``_LowRankBase.kink_system``).
     dense_kinks: int = 512
     #: A change of the base on at most this many struts updates the member-space ``G`` by
-    #: rank-1 terms (one members² pass each) instead of recomputing it (members² · |O|).
+    #: rank-1 terms (one members² pass each) instead of recomputing it (members² · ``|O|``).
     rank1_max: int = 4
     #: Row blocks of a rank-1 update of ``G``, bytes of the temporary.
     rank1_block_bytes: int = 32 * 2**20
