@@ -223,9 +223,7 @@ class CommandKeys(_Generated):
             if arg.ref in SWITCHES:
                 switch = SWITCHES[arg.ref]
                 help_text = switch.helps.get(command, switch.help)
-                rows.append(
-                    [", ".join(_literal(n) for n in switch.names), "", _escape(help_text)]
-                )
+                rows.append([", ".join(_literal(n) for n in switch.names), "", _escape(help_text)])
                 continue
             spec = key_of(arg.ref)
             rows.append([_flag(spec), _literal(arg.ref), _escape(spec.doc)])
