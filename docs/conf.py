@@ -36,6 +36,7 @@ root_doc = "index"
 exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
 myst_enable_extensions = ["dollarmath", "deflist"]
 myst_heading_anchors = 3
+smartquotes = False  # flags, keys and quoted values are shown as typed
 
 # The API reference: members in source order, no imported members; numpydoc renders the
 # sections and does not list a class's members a second time.

@@ -22,19 +22,26 @@ from typing import Any
 
 from docutils import nodes
 from docutils.parsers.rst import Directive
-from docutils.statemachine import StringList
+
+#: A table cell: runs of text, each plain (False) or an inline literal (True).
+Cell = list[tuple[str, bool]]
 
 
-def _escape(text: str) -> str:
-    """``text`` as plain RST text (no markup character interpreted)."""
-    out = text.replace("\\", "\\\\")
-    for char in "*`|_[]<>":
-        out = out.replace(char, "\\" + char)
+def _text(text: str) -> Cell:
+    return [(text, False)] if text else []
+
+
+def _literal(text: str) -> Cell:
+    return [(text, True)] if text else []
+
+
+def _joined(cells: list[Cell], sep: str = ", ") -> Cell:
+    out: Cell = []
+    for i, cell in enumerate(cells):
+        if i:
+            out.append((sep, False))
+        out += cell
     return out
-
-
-def _literal(text: str) -> str:
-    return f"``{text}``" if text else ""
 
 
 def _expected(spec: Any) -> str:
@@ -50,9 +57,9 @@ def _expected(spec: Any) -> str:
     return ""
 
 
-def _default(spec: Any) -> str:
+def _default(spec: Any) -> Cell:
     if spec.default is None:
-        return _escape(spec.unset) if spec.unset else "none"
+        return _text(spec.unset) if spec.unset else _text("none")
     value = spec.default
     if isinstance(value, bool):
         return _literal("true" if value else "false")
@@ -65,30 +72,30 @@ def _default(spec: Any) -> str:
     return _literal(str(value))
 
 
-def _flag_names(flag: Any) -> list[str]:
-    names = [flag.name]
+def _aliases(flag: Any) -> list[str]:
+    """Deprecated names a flag may also carry (whatever the attribute is called)."""
+    names: list[str] = []
     for attribute in ("aliases", "deprecated", "deprecated_names", "old_names"):
         extra = getattr(flag, attribute, None)
         if isinstance(extra, str):
             extra = (extra,)
         if isinstance(extra, (tuple, list, frozenset, set)):
-            names += [f"{n} (deprecated)" for n in extra if isinstance(n, str)]
+            names += [n for n in extra if isinstance(n, str) and n != flag.name]
     return names
 
 
-def _flag(spec: Any) -> str:
+def _flag(spec: Any) -> Cell:
     if spec.flag is None:
-        return "run file only" if spec.file_only else ""
-    names = _flag_names(spec.flag)
-    text = ", ".join(_literal(n) for n in names[:1]) + "".join(
-        f", {_literal(n.removesuffix(' (deprecated)'))} (deprecated)" for n in names[1:]
-    )
+        return _text("run file only") if spec.file_only else []
+    cell = _literal(spec.flag.name)
+    for alias in _aliases(spec.flag):
+        cell += [(", ", False), (alias, True), (" (deprecated)", False)]
     if spec.flag.invert:
-        text += " (sets false)"
-    return text
+        cell += [(" (sets false)", False)]
+    return cell
 
 
-def _users(section: str, name: str) -> str:
+def _users(section: str, name: str) -> Cell:
     from partfrac.config.schema import COMMANDS
 
     users = [
@@ -96,74 +103,80 @@ def _users(section: str, name: str) -> str:
         for command, sections in COMMANDS.items()
         if section in sections and (sections[section] is None or name in sections[section])
     ]
-    return ", ".join(_literal(u) for u in users)
+    return _joined([_literal(u) for u in users])
 
 
-def _table(title: str, header: list[str], rows: list[list[str]], widths: str) -> list[str]:
-    lines = [
-        f".. list-table:: {title}",
-        "   :header-rows: 1",
-        f"   :widths: {widths}",
-        "   :class: partfrac-keys",
-        "",
-    ]
-    for row in [header, *rows]:
-        for i, cell in enumerate(row):
-            lead = "   * - " if i == 0 else "     - "
-            lines.append(lead + (cell or " "))
-    lines.append("")
-    return lines
+def _paragraph(cell: Cell) -> nodes.paragraph:
+    para = nodes.paragraph()
+    for text, literal in cell:
+        para += nodes.literal(text, text) if literal else nodes.Text(text)
+    return para
 
 
-class _Generated(Directive):
-    """A directive whose content is RST generated from the schema."""
+def _table(
+    title: Cell, header: list[str], rows: list[list[Cell]], widths: list[int]
+) -> nodes.table:
+    """A docutils table with a title, a header row and the rows."""
+    table = nodes.table(classes=["partfrac-keys"])
+    caption = nodes.title()
+    for text, literal in title:
+        caption += nodes.literal(text, text) if literal else nodes.Text(text)
+    table += caption
+    group = nodes.tgroup(cols=len(header))
+    table += group
+    for width in widths:
+        group += nodes.colspec(colwidth=width)
+    head = nodes.thead()
+    group += head
+    body = nodes.tbody()
+    group += body
+    for target, cells in ((head, [_text(h) for h in header]), *((body, r) for r in rows)):
+        row = nodes.row()
+        for cell in cells:
+            entry = nodes.entry()
+            entry += _paragraph(cell)
+            row += entry
+        target += row
+    return table
 
-    def lines(self) -> list[str]:
-        raise NotImplementedError
 
-    def run(self) -> list[nodes.Node]:
-        container = nodes.container()
-        self.state.nested_parse(StringList(self.lines(), source="partfrac schema"), 0, container)
-        return list(container.children)
-
-
-def _section_tables(schema: Any, *, users: bool) -> list[str]:
-    lines: list[str] = []
+def _section_tables(schema: Any, *, users: bool) -> list[nodes.Node]:
+    tables: list[nodes.Node] = []
     for section, keys in schema.items():
         rows = []
         for name, spec in keys.items():
             row = [
                 _literal(f"{section}.{name}"),
-                _escape(_expected(spec)),
+                _text(_expected(spec)),
                 _default(spec),
-                _escape(spec.doc),
+                _text(spec.doc),
                 _flag(spec),
             ]
             if users:
                 row.append(_users(section, name))
             rows.append(row)
         header = ["key", "takes", "default", "meaning (units)", "flag"]
-        widths = "14 18 16 32 12"
+        widths = [14, 18, 16, 32, 12]
         if users:
             header.append("commands")
-            widths += " 10"
-        lines += _table(f"``[{section}]``", header, rows, widths)
-    return lines
+            widths.append(10)
+        tables.append(_table(_literal(f"[{section}]"), header, rows, widths))
+    return tables
 
 
-class RunFileKeys(_Generated):
+class RunFileKeys(Directive):
     """Every section and key of a run file."""
 
-    def lines(self) -> list[str]:
+    def run(self) -> list[nodes.Node]:
         from partfrac.config import SCHEMA
 
         return _section_tables(SCHEMA, users=True)
 
 
-class EnsembleKeys(_Generated):
+class EnsembleKeys(Directive):
     """Every table and key of an ensemble case file."""
 
-    def lines(self) -> list[str]:
+    def run(self) -> list[nodes.Node]:
         from partfrac.config import CASE_SCHEMA
 
         return _section_tables(CASE_SCHEMA, users=False)
@@ -204,32 +217,31 @@ class CommandHelp(Directive):
         return [block]
 
 
-class CommandKeys(_Generated):
+class CommandKeys(Directive):
     """The flags of a command with the run-file keys they set."""
 
     required_arguments = 1
 
-    def lines(self) -> list[str]:
+    def run(self) -> list[nodes.Node]:
         from partfrac.cli.parser import LAYOUTS, Arg, OneOf
         from partfrac.cli.switches import SWITCHES
         from partfrac.config import key_of
 
         command = self.arguments[0]
-        rows = []
+        rows: list[list[Cell]] = []
         args: list[Arg] = []
         for item in LAYOUTS[command]:
             args += list(item.args) if isinstance(item, OneOf) else [item]
         for arg in args:
             if arg.ref in SWITCHES:
                 switch = SWITCHES[arg.ref]
-                help_text = switch.helps.get(command, switch.help)
-                rows.append([", ".join(_literal(n) for n in switch.names), "", _escape(help_text)])
+                names = _joined([_literal(n) for n in switch.names])
+                rows.append([names, [], _text(switch.helps.get(command, switch.help))])
                 continue
             spec = key_of(arg.ref)
-            rows.append([_flag(spec), _literal(arg.ref), _escape(spec.doc)])
-        return _table(
-            f"``partfrac {command}``", ["flag", "run-file key", "meaning (units)"], rows, "20 20 60"
-        )
+            rows.append([_flag(spec), _literal(arg.ref), _text(spec.doc)])
+        title = _literal(f"partfrac {command}")
+        return [_table(title, ["flag", "run-file key", "meaning (units)"], rows, [20, 20, 60])]
 
 
 def _check_every_command(app: Any, env: Any) -> None:
