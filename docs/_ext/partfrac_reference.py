@@ -7,7 +7,8 @@ configuration schema, at build time.
 * ``partfrac-ensemble-keys``: the same for an ensemble case file
   (:data:`partfrac.config.CASE_SCHEMA`).
 * ``partfrac-command-help COMMAND``: the ``partfrac COMMAND --help`` text of the parser that
-  ``partfrac`` itself builds (:func:`partfrac.cli.parser.build_parser`).
+  ``partfrac`` itself builds (:func:`partfrac.cli.parser.build_parser`); ``partfrac`` alone:
+  ``partfrac --help``.
 * ``partfrac-command-keys COMMAND``: the flags of a command and the run-file keys they set.
 
 Nothing here is written by hand: a key, a flag or a default changed in the schema changes the
@@ -183,9 +184,12 @@ class EnsembleKeys(Directive):
 
 
 def _subparser(command: str) -> argparse.ArgumentParser:
+    """The parser of ``partfrac COMMAND`` (``partfrac``: the program's own)."""
     from partfrac.cli.parser import build_parser
 
     parser = build_parser()
+    if command == "partfrac":
+        return parser
     for action in parser._actions:  # the subparsers action holds every command's parser
         if isinstance(action, argparse._SubParsersAction):
             return action.choices[command]  # type: ignore[no-any-return]
