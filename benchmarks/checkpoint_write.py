@@ -1,7 +1,7 @@
 """What a checkpoint costs when the kept field snapshots are large: written inside the one
-file each time (``write_checkpoint`` without a store, the way every checkpoint was written
-before session 19: the baseline) against :class:`~partfrac.io.checkpoint.CheckpointWriter`,
-which writes each kept snapshot once to its own file beside the checkpoint.
+file each time (``write_checkpoint`` without a store: the baseline) against
+:class:`~partfrac.io.checkpoint.CheckpointWriter`, which writes each kept snapshot once to its
+own file beside the checkpoint.
 
 A driver state is taken from a short 2D run (its arrays are small); its snapshot keeper is
 then filled with ``--kept`` synthetic snapshots of the sizes of 3D 2A (``--struts`` struts,

@@ -1,7 +1,7 @@
 """How much of the factor a Woodbury column's forward solve needs, if it used ``B_eᵀ``'s sparsity.
 
 The face tangent's columns ``K_ref⁻¹ B_eᵀ`` (one per strut that joins its changes) are 20 %
-of the 8 000-sphere run (BENCHMARKS.md, session 16), and CHOLMOD's solve costs the same per
+of the 8 000-sphere run (BENCHMARKS.md), and CHOLMOD's solve costs the same per
 column however many are solved at once. Each right-hand side ``B_eᵀ`` has six entries (the
 two particles' three DOFs), so the forward solve ``L⁻¹ P B_eᵀ`` is nonzero only on the rows
 the elimination tree reaches from those six: their paths to the root. This script measures
@@ -11,7 +11,7 @@ solve), and, from one-column timings of the full solve, of ``solve_L`` and of ``
 what a column would cost with a sparse forward solve and a dense back solve, as a ratio to
 the full solve (the baseline, measured in the same run). That ratio is a lower bound: it
 counts the forward solve's entries only; a prototype's column measured 0.84× on the 8 000
-spheres where this prints 0.67× (BENCHMARKS.md, session 16). Nothing in partfrac does this
+spheres where this prints 0.67× (BENCHMARKS.md). Nothing in partfrac does this
 yet: it sizes the next step (docs/three_dimensional.md, "Left").
 
 Run::

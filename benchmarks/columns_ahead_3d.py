@@ -1,4 +1,4 @@
-"""Session 9's per-event savings in 3D: columns solved ahead, and the unbounded descent's stop.
+"""Per-event savings in 3D of columns solved ahead, and of the unbounded descent's stop.
 
 Runs a whole 3D direct-tension run twice (or more) in one process, by default 3D 1A seed 0
 to 10 % of the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matched packing of
@@ -12,9 +12,9 @@ to 10 % of the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matche
   (``FaceTangent.expect``), held until a strut among them joins (``face_prefetch = N``); the
   descent stops once it is below ``−unbounded_qp · |q|²``.
 
-The rest of the session's changes (the drive's force and the load from the grip struts'
+Related paths that change no bit (the drive's force and the load from the grip struts'
 columns, the kinks' branches on the kinks only, ``StrutRows``, the record's incremental
-dissipation) change no bit and are in both variants.
+dissipation) are in both variants.
 
 It prints, per variant: steps, status, CPU time, sparse solves (columns), multi-column
 solve calls of the face tangent and the CPU time in them, columns solved ahead and used,

@@ -1,4 +1,4 @@
-"""Per-event cost of the event driver in 3D: this session's savings against the plain path.
+"""Per-event cost of the event driver in 3D: its savings against the plain path.
 
 Runs the first ``--events`` events of a 3D direct-tension specimen twice in one process:
 
@@ -15,16 +15,15 @@ Runs the first ``--events`` events of a 3D direct-tension specimen twice in one 
 
 Each variant is a :class:`~partfrac.solvers.options.Tuning` passed in its ``SolverOptions``.
 
-``current`` also takes the fast path of an increment (``SolverOptions.face_guess``, session
-6): the face guessed from the way each kink strut was moving, one solve with that face's
-tangent (``tangent.FaceTangent``), the kink-space LCP only where the guess cannot be made
-consistent. ``LCP`` is ``current`` without it (the state of session 5), every increment
-solved as a kink-space LCP.
+``current`` also takes the fast path of an increment (``SolverOptions.face_guess``): the face
+guessed from the way each kink strut was moving, one solve with that face's tangent
+(``tangent.FaceTangent``), the kink-space LCP only where the guess cannot be made consistent.
+``LCP`` is ``current`` without it, every increment solved as a kink-space LCP.
 
 With ``--dense-m`` another variant, ``dense M``, is ``LCP`` with the kink matrix formed as a
-q × q array per event (the state before session 5), to show what the member-space ``G``
-saves. ``--skip-plain`` leaves ``plain`` out (late in a 2A run it takes minutes per 30
-events); ratios are then against ``LCP``.
+q × q array per event, to show what the member-space ``G`` saves. ``--skip-plain`` leaves
+``plain`` out (late in a 2A run it takes minutes per 30 events); ratios are then against
+``LCP``.
 
 It prints, per variant: events, CPU and wall time, sparse solves, face factorizations
 (fresh / grown / reused), increments taken by the fast path and by the LCP, the final load

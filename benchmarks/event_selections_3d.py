@@ -1,5 +1,5 @@
-"""Session 11's per-event savings in 3D: three selections of the event driver, each against
-the plain form it replaced, in one process.
+"""Per-event savings in 3D of three selections of the event driver, each against a plain
+form of the same selection, in one process.
 
 * ``EventDriver._branches`` (side, branch and tangent of every strut for an increment): the
   plain form selects over every strut with full masks; the new one writes the kinks' sides

@@ -7,10 +7,10 @@ a face of several hundred rows and tries the next (on the 8 000 spheres of
 positive-definite faces of n rows and the index removed first, in the middle or last, this
 times (best of 7):
 
-- ``fresh``: what the face factor cache did below ``Tuning.drop_min`` rows, the block
+- ``fresh``: what the face factor cache does below ``Tuning.drop_min`` rows, the block
   gathered, LAPACK ``potrf`` (``scipy.linalg.cho_factor``) and the factor packed;
-- ``product form``: the drop up to session 17, the trailing block unpacked and updated by
-  ``chol_rank1`` (the product form, a few vectorised n² passes);
+- ``product form``: the trailing block unpacked and updated by ``chol_rank1`` (the product
+  form, a few vectorised n² passes);
 - ``numpy``: :func:`partfrac.solvers.face_cholesky.packed_drop`, rotations column by column;
 - ``compiled``: its numba form (``partfrac.solvers.fused.packed_drop``), where numba is
   installed;
@@ -47,7 +47,7 @@ def _fresh(M: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 
 def _product_form(ap: np.ndarray, n: int, k: int) -> np.ndarray:
-    """Session 17's ``FaceFactors._drop`` of one index (chol_rank1 on the trailing rows)."""
+    """The product form's drop of one index (chol_rank1 on the trailing rows)."""
     start, end = k * (k + 1) // 2, n * (n + 1) // 2
     R = np.zeros((n - k - 1, n))
     R[np.tri(n, dtype=bool)[k + 1 :]] = ap[start + k + 1 : end]

@@ -1,4 +1,4 @@
-"""Session 14's per-event saving in 3D: the per-strut passes fused into compiled loops.
+"""Per-event saving in 3D of the per-strut passes fused into compiled loops.
 
 Runs a whole 3D direct-tension run with ``SolverOptions.compiled`` ``off`` (the numpy array
 passes: the baseline) and ``on`` (:mod:`partfrac.solvers.fused`, numba), alternating, in one

@@ -1,13 +1,13 @@
-"""Where a 3D run's time went in session 8: jumps, the indirect search, refinements, the law.
+"""Where a 3D run's time goes: jumps, the indirect search, refinements, the law.
 
 Runs a whole 3D direct-tension run (default 3D 1A seed 0, to 10 % of the peak) twice in one
 process:
 
-* ``baseline``: the code paths as before session 8, restored by switches:
+* ``baseline``: the plain code paths, restored by switches:
   - the jump's L-BFGS on the displacements themselves (``events.whitening`` returning None);
-  - the jump's eigensolve and Newton polish factored by SuperLU up to 30 000 free DOF, as
-    before (``events.factorize_indefinite`` replaced; the polish then called ``splu``
-    directly, here ``linear.factorize(K, "superlu")``);
+  - the jump's eigensolve and Newton polish factored by SuperLU up to 30 000 free DOF
+    (``events.factorize_indefinite`` replaced; the plain polish calls ``splu`` directly,
+    here ``linear.factorize(K, "superlu")``);
   - the best-first indirect search evaluating each neighbour set by its own dense solve
     (``lcp_indirect._neighbour_violations`` returning None);
   - the fast path refining every increment once a strut is open
@@ -72,7 +72,7 @@ def _timed(obj: Any, name: str, into: list[float]) -> contextlib.AbstractContext
 
 
 def _old_jump_factor(K: Any) -> linear.Factor:
-    """The jump's factorization before session 8: SuperLU up to 30 000 free DOF (then
+    """The jump's factorization of the baseline: SuperLU up to 30 000 free DOF (then
     ``JUMP_LDL_MIN_DOF``), CHOLMOD's LDLᵀ above."""
     if K.shape[0] <= 30_000:
         return linear.factorize(K, "superlu")
@@ -92,7 +92,7 @@ def _run(size: str, seed: int, variant: str) -> dict[str, float]:
             )
 
             def old_refined(self: Any, exact: bool, *a: Any) -> bool:
-                # before session 8 the face path passed the base operator's exactness
+                # the baseline's face path passes the base operator's exactness
                 face = getattr(self, "_face_exact", None)
                 return bool(refined(self, exact if face is None else face, *a))
 

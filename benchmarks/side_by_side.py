@@ -1,7 +1,7 @@
 """Two versions of partfrac on the same 3D tension run, started together, one core each.
 
-The machine's speed drifts by up to 2× within an hour and between days (BENCHMARKS.md,
-sessions 10–12), so two runs one after the other can see two different machines. This
+The machine's speed drifts by up to 2× within an hour and between days (BENCHMARKS.md),
+so two runs one after the other can see two different machines. This
 benchmark checks out ``--base`` (a git revision of this repository) in a temporary worktree
 and runs it and the working tree's code at the same time, each in its own process with
 ``OPENBLAS_NUM_THREADS=1``, on the same specimen: 3D 1A seed 0 to 10 % of the peak by default,
@@ -10,7 +10,7 @@ or the count-matched spheres of ``tension_3d.py --yade`` (``--csv FILE --box L d
 file the code was imported from) and whether the two runs' recorded columns and final state
 are the same bits, then the base's CPU time over the new one's. Before the timed pair each
 version runs a small prism, one after the other, to fill numba's cache of its compiled passes
-(:func:`warm_up`; until session 16 the fresh worktree's base compiled inside its timed run, a
+(:func:`warm_up`; without it the fresh worktree's base compiles inside its timed run, a
 bias of ≈ 3 % in the new code's favour on the 8 000 spheres).
 
 ``--max-wall S`` stops both runs after S s of wall time each. Both rows then show how far each
@@ -19,10 +19,10 @@ got in the same time, and the bits are compared on the steps both recorded.
 Run::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base HEAD~1
-    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base 8b7f75a \\
+    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base main \\
         --csv spheres_7996.csv --box 135.01176085317442 50.62941031994041 50.62941031994041 \\
         --stop 0.2
-    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base 8b7f75a --size 2A \\
+    OPENBLAS_NUM_THREADS=1 python benchmarks/side_by_side.py --base main --size 2A \\
         --max-wall 480
 """
 
@@ -51,7 +51,7 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     import partfrac
     from partfrac.solvers.records import STEP_COLUMNS
 
-    try:  # session 15 on: which BLAS CHOLMOD calls (older bases cannot tell)
+    try:  # which BLAS CHOLMOD calls (older bases cannot tell)
         from partfrac.solvers.linear import cholmod_blas
 
         blas = cholmod_blas()
@@ -93,13 +93,13 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def warm_up() -> None:
-    """Fill numba's on-disk cache of the code on ``sys.path`` (the compiled passes, session 14
-    on): a 40 × 16 × 16 mm prism run to its end with them forced on. Run for each version,
-    one after the other, before the timed pair: else a fresh worktree's base compiles its
-    kernels inside its timed run (≈ 4 s, 3 % of the 8 000-sphere run) and the new code,
-    whose cache is warm, gains that much for nothing (session 16 measured so); then the
-    kernels the prism does not reach (the LCP face factor's drop). Nothing to do for code
-    before session 14 or without numba."""
+    """Fill numba's on-disk cache of the code on ``sys.path`` (the compiled passes, where
+    the base has them): a 40 × 16 × 16 mm prism run to its end with them forced on. Run for
+    each version, one after the other, before the timed pair: else a fresh worktree's base
+    compiles its kernels inside its timed run (≈ 4 s, 3 % of the 8 000-sphere run) and the
+    new code, whose cache is warm, gains that much for nothing (measured); then the kernels
+    the prism does not reach (the LCP face factor's drop). Nothing to do for a base without the
+    compiled passes or without numba."""
     import numpy as np
 
     import partfrac
@@ -107,18 +107,18 @@ def warm_up() -> None:
 
     try:
         from partfrac.solvers.fused import available
-    except ImportError:  # before session 14: no compiled passes
+    except ImportError:  # a base without the compiled passes
         return
     if not available():  # no numba: the numpy forms, nothing compiled
         return
     box = Box(np.array([40.0, 16.0, 16.0]))
     grad = Gradation.from_fractions([8.0, 5.0, 3.0], [0.25, 0.1, 0.08], box)
     partfrac.run(partfrac.direct_tension(None, particles=pack_random(box, grad, 0)), compiled="on")
-    # kernels the prism does not reach: the LCP face factor's drop (session 18 on) works on
+    # kernels the prism does not reach: the LCP face factor's compiled drop works on
     # faces of ≥ 500 rows, which only a snapback of a large run has
     try:
         from partfrac.solvers.fused import packed_drop
-    except ImportError:  # before session 18
+    except ImportError:  # a base without the compiled drop
         return
     drop = packed_drop()
     if drop is not None:

@@ -4,9 +4,9 @@ if small batches used the simplicial form of the same factor.
 The face tangent solves the Woodbury columns of the struts that join its changes in one
 multi-column solve per increment, together with the columns solved ahead
 (``FaceTangent._columns``); the drive, the refinements and the jump solve one column at a
-time. On the 8 000 spheres those solves are a quarter of the run (BENCHMARKS.md, session 19),
-and CHOLMOD's supernodal solve of a few columns is dominated by per-supernode BLAS calls,
-not by the factor's entries: on session 19's machine two columns cost twice one, and sixteen
+time. On the 8 000 spheres those solves are a quarter of the run (BENCHMARKS.md), and
+CHOLMOD's supernodal solve of a few columns is dominated by per-supernode BLAS calls, not by
+the factor's entries: measured on a 2-core machine, two columns cost twice one, and sixteen
 only five times one.
 
 This script factors the specimen's first reference stiffness (the elastic ``K``, as the

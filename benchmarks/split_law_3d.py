@@ -1,4 +1,4 @@
-"""Session 10's per-event saving in 3D: the strut law split between virgin and damaged struts.
+"""Per-event saving in 3D of the strut law split between virgin and damaged struts.
 
 Runs a whole 3D direct-tension run twice in one process, by default 3D 1A seed 0 to 10 % of
 the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matched packing of
@@ -7,7 +7,7 @@ the peak; with ``--csv FILE --box L d d --stop 0.2`` the count-matched packing o
 * ``whole law``: the event driver evaluates the law's force, branch, bounds, kinks and
   states on every strut by the law's general selections (an adapter with
   :class:`partfrac.material.law.SplitLaw`'s methods that calls the whole ``StrutLaw``: the
-  code path before session 10);
+  baseline);
 * ``split``: the driver's own :class:`SplitLaw`: virgin struts by their closed forms, the
   damaged (and brittle) ones by the law on their subset.
 

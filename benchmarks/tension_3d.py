@@ -15,7 +15,7 @@ Where ``yade`` is not installed the comparison is skipped with a message.
 
 ``--side-by-side`` runs them at the same time instead, each on its own core: Yade once, and
 partfrac again and again on the same spheres for as long as Yade runs. The speed of this
-machine drifts by up to 2× within an hour (BENCHMARKS.md, session 10), so two runs one after
+machine drifts by up to 2× within an hour (BENCHMARKS.md), so two runs one after
 the other can see different machines; side by side both see the same one. It prints every
 partfrac run that ended while Yade was still running, and the ratios of Yade's wall time to
 the slowest of them (the claim) and to their median.
@@ -383,9 +383,9 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(run_one(a.name, a.seed, a.max_wall, a.csv, a.stop, a.box, a.driver)))
         return
     print(f"# machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
-    # numba's cache of the compiled passes filled before any timed run (until session 16 the
-    # first run of a fresh checkout compiled them inside its time: ≈ 4 s, the slowest of the
-    # side-by-side runs against Yade)
+    # numba's cache of the compiled passes filled before any timed run (else the first run of
+    # a fresh checkout compiles them inside its time: ≈ 4 s, the slowest of the side-by-side
+    # runs against Yade)
     from side_by_side import warm  # a sibling script
 
     warm()

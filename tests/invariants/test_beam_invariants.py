@@ -280,12 +280,12 @@ def needlessly_removed(spec) -> list[str]:
     ],
 )
 def test_no_particle_is_removed_needlessly(depth: float, seed: int, hybrid: bool) -> None:
-    """Each removed particle, put back alone, would not be held. Found with the earlier pivot
-    rule (``mechanism_nodes``: a near-zero SuperLU pivot names a node only without row
-    pivoting): d = 72 all-random seed 2 lost a 4 mm-radius particle at (132.8, 54.7) that 9
+    """Each removed particle, put back alone, would not be held. What a pivot rule gets wrong
+    (``mechanism_nodes``: a near-zero SuperLU pivot names a node only without row
+    pivoting): d = 72 all-random seed 2 loses a 4 mm-radius particle at (132.8, 54.7) that 9
     struts would hold, seed 3 one at (147.2, 41.9) with 11, and the hybrid seed 3 the 6 mm
-    particle at the notch tip (98.0, 15.6), which made that beam 37 % softer and 16 % weaker.
-    The beam builder now locates the modes by their null vectors (``zero_energy_nodes``)."""
+    particle at the notch tip (98.0, 15.6), which makes that beam 37 % softer and 16 % weaker.
+    The beam builder locates the modes by their null vectors (``zero_energy_nodes``)."""
     if hybrid:
         full = three_point_bend(depth, seed=seed, hybrid=False)
         spec = three_point_bend(depth, particles=full.particles, hybrid=True)

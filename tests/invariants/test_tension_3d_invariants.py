@@ -82,7 +82,7 @@ def test_free_network_has_six_rigid_modes_and_the_supports_remove_them(
     assert set(pins.tolist()) <= set(left.tolist())
     c = net.particles.centres
     a = pins[np.argmin(np.linalg.norm(c[pins, 1:] - 8.0, axis=1))]
-    tied = left[tension._anchored(net)[left]]  # the grip nodes a pin may take (session 11)
+    tied = left[tension._anchored(net)[left]]  # the grip nodes a pin may take
     assert tied.size and set(pins.tolist()) <= set(tied.tolist())
     dist = np.linalg.norm(c[tied, 1:] - 8.0, axis=1)
     assert np.linalg.norm(c[a, 1:] - 8.0) == dist.min()

@@ -1,16 +1,16 @@
-"""Three of the event driver's per-event selections, each against the obvious form it
-replaced:
+"""Three of the event driver's per-event selections, each against the obvious form of the
+same selection:
 
 * ``increment_base.branches``: the side, branch and tangent of every strut for an increment.
   The oracle is the formula over every strut (``np.where`` on full masks); the fast one
   writes the kinks' sides and gathers the left branch on the flagged struts only. The
   values must be equal bit for bit (pure selections).
-* ``increment_base.refined_enough``: the skip test of an increment's refinement now compares
+* ``increment_base.refined_enough``: the skip test of an increment's refinement compares
   the residual with the largest single force term, ``max_e |B_e|_∞ |f_e|`` and ``|μ f|``,
   instead of the sums ``|Bᵀ| |f| + |μ f|`` at the worst DOF. That term is one of the
-  summands of the worst DOF's sum, so it is a lower bound of it, and the new test skips
-  only where the old one did. Checked on a real network's ``Bf`` (2D 1A) with random forces and
-  residuals spread around the threshold, so that both outcomes of both tests occur.
+  summands of the worst DOF's sum, so it is a lower bound of it, and the single-term test
+  skips only where the sums' test does. Checked on a real network's ``Bf`` (2D 1A) with random
+  forces and residuals spread around the threshold, so that both outcomes of both tests occur.
 * ``strut_passes.event_times``: each strut's parameter to its next event, with the bound
   chosen before one division instead of two divisions and a nested selection; equal bit for
   bit, also at rest, at ``ztol = 0``, towards infinite bounds and for NaN rates.
@@ -84,7 +84,7 @@ def test_refinement_skip_never_looser_than_against_the_sums(driver: EventDriver)
         # the bound: the largest single term is below the worst DOF's sum
         lower = max(float(np.max(absmax * force)), abs(mu) * float(np.abs(f_drive).max()))
         assert lower <= float(terms.max())
-        # residuals spread over four decades around the old threshold
+        # residuals spread over four decades around the sums' threshold
         res = rng.normal(size=n)
         res *= driver.tuning.refine_skip * float(terms.max()) * 10.0 ** rng.uniform(-2.0, 2.0)
         new = refined_enough(True, res, mu, k_t, Bv, bc, f_drive, absmax, skip)

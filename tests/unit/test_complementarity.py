@@ -118,8 +118,9 @@ def test_an_indefinite_face_is_left_along_its_negative_curvature() -> None:
     """Warm-started on the face {0}, the most negative gradient frees index 1 and the face
     {0, 1} is indefinite (eigenvalues 3 and −1). Along its negative curvature z₀ falls to
     zero at t = 1/2 and leaves; the face {1} is positive definite and solves the problem:
-    z = (0, 3), y₀ = 5, the one stable solution (the oracle's). Before session 7 this warm
-    start gave up ("unstable") and only a restart from z = 0 found it."""
+    z = (0, 3), y₀ = 5, the one stable solution (the oracle's). Without the step along
+    negative curvature this warm start gives up ("unstable") and only a restart from z = 0
+    finds it."""
     M = np.array([[1.0, 2.0], [2.0, 1.0]])
     q = np.array([-1.0, -3.0])
     sol = solve_stable(M, q, initial=np.array([True, False]))
@@ -133,8 +134,8 @@ def test_an_indefinite_face_is_left_along_its_negative_curvature() -> None:
 def test_warm_started_solutions_against_the_oracle(monkeypatch) -> None:  # noqa: ANN001
     """From random warm faces, every solution solve_stable returns is a stable LCP solution
     the oracle lists; where the method without the negative-curvature step (which gave up at
-    the first indefinite face) solved a problem, the new one gives the same solution bit for
-    bit (the step is only taken where the old one stopped), and it solves some more."""
+    the first indefinite face) solves a problem, the method with it gives the same solution
+    bit for bit (the step is only taken where the other stops), and it solves some more."""
 
     def never(M, z, active, j, faces):  # noqa: ANN001, ANN202
         return lcp_stable._CurvatureStep(False, z, None)
@@ -197,7 +198,7 @@ def test_neighbour_violations_by_updates_equal_the_direct_ones() -> None:
 def test_best_first_search_is_unchanged_by_the_updates(monkeypatch) -> None:  # noqa: ANN001
     """``solve_indirect``'s best-first search (forced: ``enumerate_up_to=0``) with the
     updated neighbour violations against the same search evaluating each neighbour by its
-    own solve (``_neighbour_violations`` returning None, the old way): on 200 seeded random
+    own solve (``_neighbour_violations`` returning None, the plain way): on 200 seeded random
     problems of the driver's shapes the same increments (z to 1e-9 of its size, the same
     control sign), or none in both."""
     import partfrac.solvers.lcp_indirect as cp

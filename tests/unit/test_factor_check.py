@@ -1,9 +1,9 @@
 """A factor accepted on round-off is checked by its solves (``linear.solves_accurately``).
 
 The face tangent falls back to the simplicial LDLᵀ where the supernodal Cholesky breaks down.
-In session 11 it accepted, on 3D 2A with a loose pin, LDLᵀ factors of a singular stiffness
-whose pivots were all positive by round-off and whose solves left 24 % of a random
-right-hand side. Such a factor is now refused: the check is one solve of a fixed random
+Without a check it accepts, on 3D 2A with a loose pin, LDLᵀ factors of a singular stiffness
+whose pivots are all positive by round-off and whose solves leave 24 % of a random
+right-hand side. Such a factor is refused: the check is one solve of a fixed random
 right-hand side against the matrix itself.
 """
 

@@ -47,7 +47,7 @@ def test_material_and_beams() -> None:
 
 
 def test_everyone_takes_the_values_from_paper() -> None:
-    """The modules that used to keep their own copies now hold the paper's objects."""
+    """The modules that use the paper's values hold the paper's objects, not copies."""
     from partfrac import config, studies
     from partfrac.analysis import fracture
     from partfrac.geometry import gradation

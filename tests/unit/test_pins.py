@@ -1,20 +1,20 @@
 """The transverse pins of direct tension sit on nodes that their struts tie to the body
-(``loading.tension._anchored``, session 11).
+(``loading.tension._anchored``).
 
-Before, the pin against the rotation about x went to the grip node with the largest lever
-arm, whatever its struts. In 3D 2A seed 0 that was a corner node with two struts, one of
-them to a node with two struts: the node slid transversely and the whole specimen turned
-about x with no strut stretched, a zero eigenvalue (10⁻¹⁹ of the largest diagonal entry) in
-the free stiffness. The solver's factorizations then broke down on round-off (37 of 59
-face references in the first 300 s fell back to a slower LDLᵀ). The removal of
-zero-energy modes cannot see such a mode: it spreads over every node.
+The rule this guards against puts the pin against the rotation about x on the grip node with
+the largest lever arm, whatever its struts. In 3D 2A seed 0 that is a corner node with two
+struts, one of them to a node with two struts: the node slides transversely and the whole
+specimen turns about x with no strut stretched, a zero eigenvalue (10⁻¹⁹ of the largest
+diagonal entry) in the free stiffness. The solver's factorizations then break down on
+round-off (37 of 59 face references in the first 300 s fall back to a slower LDLᵀ). The
+removal of zero-energy modes cannot see such a mode: it spreads over every node.
 
 * ``_anchored`` against a node-by-node loop (the obvious form), in 3D and 2D;
-* a small prism where the old rule leaves that mode: its free stiffness is singular with
-  the old rule (the null vector a rigid rotation about x) and positive definite with the
-  new one, whose pins are all anchored. Eigenvalues relative to the largest diagonal entry:
-  a zero one is round-off, ~1e-16 (below 1e-12 here); the smallest non-zero one of these
-  small networks is ≥ 1e-5 (the margin 1e-7 is the invariants test's).
+* a small prism where the largest-lever-arm rule leaves that mode: its free stiffness is
+  singular with that rule (the null vector a rigid rotation about x) and positive definite
+  with ``_anchored``'s, whose pins are all anchored. Eigenvalues relative to the largest
+  diagonal entry: a zero one is round-off, ~1e-16 (below 1e-12 here); the smallest non-zero
+  one of these small networks is ≥ 1e-5 (the margin 1e-7 is the invariants test's).
 """
 
 from __future__ import annotations

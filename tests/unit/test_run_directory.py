@@ -148,8 +148,8 @@ def test_tension_refuses_special_outputs_before_the_run(
 
 
 def test_a_special_output_is_refused_without_a_traceback_in_a_subprocess(tmp_path: Path) -> None:
-    """The review's case: a stale link named ``curve.csv`` used to give a traceback after the
-    whole run; now one line before it."""
+    """A stale link named ``curve.csv`` in the output directory is refused with one line of
+    error before the run, not a traceback after the whole run."""
     out = tmp_path / "run"
     out.mkdir()
     (out / "curve.csv").symlink_to(tmp_path / "gone.csv")

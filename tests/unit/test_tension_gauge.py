@@ -1,4 +1,4 @@
-"""The tension gauge ``opening`` and its control (issue 4: control that follows snapback,
+"""The tension gauge ``opening`` and its control (a control that follows snapback,
 selectable for tension runs too)."""
 
 from __future__ import annotations

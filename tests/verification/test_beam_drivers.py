@@ -1,4 +1,4 @@
-"""The drivers on one notched beam (issue 4): load-point displacement, path following and CMOD
+"""The drivers on one notched beam: load-point displacement, path following and CMOD
 control agree where the load-point controlled path exists; the path-following ones go on past
 the snapback.
 

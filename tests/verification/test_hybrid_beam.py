@@ -1,4 +1,4 @@
-"""Hybrid beams (SPEC §4, issue 4 item 2): random particles only in the central 96 mm, a
+"""Hybrid beams (SPEC §4): random particles only in the central 96 mm, a
 regular elastic truss elsewhere, against an all-random beam (``hybrid=False``) on the same
 particles (the hybrid keeps those wholly inside the region): d = 72 mm, property set 1,
 seeds 0–7.
@@ -18,9 +18,9 @@ modulus (21–32 GPa), and the support pads, which lie on the truss, hold more n
 
 Tolerances, stated from these numbers: the median |difference| within 10 %; at least 5 of the
 8 seeds within 10 % each; the elastic stiffness within 25 % per seed (largest measured 21.5 %).
-An earlier version of the removal of under-connected particles (SuperLU pivot → node) took a
-well-connected particle at the notch tip of seed 3's hybrid and made it 16 % weaker; the
-zero-energy modes are now located by their null vectors (``zero_energy_nodes``).
+A removal of under-connected particles by SuperLU pivots (pivot → node) takes a
+well-connected particle at the notch tip of seed 3's hybrid and makes it 16 % weaker; the
+zero-energy modes are located by their null vectors (``zero_energy_nodes``) instead.
 """
 
 from __future__ import annotations

@@ -4,9 +4,9 @@ A 3D prism of 800 spheres (the paper's 1A gradation as in ``benchmarks/tension_3
 seed 2) reaches, after its peak, a state where no quasi-static increment of either sign
 exists (the complementarity problem of its kink struts has no stable face) and the state is
 still stable at fixed control: no lower equilibrium there, so a jump at fixed control finds
-nothing. Before session 3 the driver stopped there (status ``no_increment`` after 630 steps;
-so did 3D 1A seed 0, at 25 % of its peak, and 800-sphere seeds 7 and 15). Now the driver
-advances the control by 1e-6 of it (as a displacement-controlled machine moves on) and
+nothing. A driver that only jumps at fixed control stops there (status ``no_increment``
+after 630 steps; so does 3D 1A seed 0, at 25 % of its peak, and 800-sphere seeds 7 and 15).
+The driver advances the control by 1e-6 of it (as a displacement-controlled machine moves on) and
 minimises the energy at the new control: the structure snaps to an equilibrium there, the
 energy released is recorded in ``jump_energy`` and the run completes.
 

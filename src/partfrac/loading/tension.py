@@ -38,7 +38,7 @@ def _anchored(net: Network) -> BoolArray:
     in 3D 2A seed 0 the pin against the rotation about x sat on a corner node with two
     struts, one of them to a node with two struts, and the node slid transversely while the
     whole specimen turned (a zero eigenvalue, 10⁻¹⁹ of the largest diagonal entry, in the
-    free stiffness; session 11). A neighbour with fewer struts than DOFs can follow the pin
+    free stiffness). A neighbour with fewer struts than DOFs can follow the pin
     node; one with ``dim`` or more is taken as part of the body."""
     d = net.dim
     deg = net.degree

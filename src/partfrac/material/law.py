@@ -153,7 +153,7 @@ class StrutLaw:
 
         Built field by field as the dataclass's own ``__init__`` would (``dataclasses.replace``
         looked the fields up and checked them again on every call: a driver takes several
-        subsets per event, session 12)."""
+        subsets per event)."""
         new = object.__new__(type(self))
         for name in _LAW_FIELDS:
             value = getattr(self, name)
@@ -348,8 +348,8 @@ class StrutLaw:
         """``(lo, hi)``: the elongations (mm) between which a strut stays on ``branch``."""
         d_pl = self.delta_pl(kappa)
         broken = kappa >= self.d_f
-        # nested selections, not a boolean-mask assignment per branch (3 ms per call on
-        # 36 000 struts, now ≈ 1 on a loaded machine; np.choose is no faster than the masks)
+        # nested selections, not a boolean-mask assignment per branch (on 36 000 struts the masks
+        # take 3 ms per call, these ≈ 1 on a loaded machine; np.choose is no faster than masks)
         b = branch
         lo = np.where(
             b == Branch.SOFTENING,

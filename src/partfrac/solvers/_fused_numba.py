@@ -8,7 +8,7 @@ order, so each strut's value is the same double. ``_max``/``_min`` are numpy's
 second). ``error_model="numpy"``: a division by zero gives ±inf or NaN as in numpy. No
 ``fastmath``: no contraction into fused multiply-adds, no reassociation.
 
-Two styles, each where it measured faster (session 14, 36 631 struts): branches where the
+Two styles, each where it measured faster (the 8 000 spheres' 36 631 struts): branches where the
 common case (a virgin or elastic strut) skips work, such as the envelope's division
 (``branch_tangent``, ``event_times``, ``kinks``); every candidate computed and then selected
 (plain ``x if c else y`` between locals, conditions combined by ``&``/``|``, which do not

@@ -178,8 +178,8 @@ class StrutProducts:
     transpose as compiled loops over the struts, from each strut's two nodes and direction
     and its six columns (56 bytes a strut) instead of the CSR's six indices and values
     (72 bytes): on the 8 000 spheres' 36 631 struts ``B u`` 1.32×, ``Bf v`` 1.38× and
-    ``Bfᵀ p`` 1.19× faster than scipy's CSR product (``benchmarks/strut_products.py``,
-    session 17), about 1 % of the whole run.
+    ``Bfᵀ p`` 1.19× faster than scipy's CSR product (measured:
+    ``benchmarks/strut_products.py``), about 1 % of the whole run.
 
     The same bits as scipy's product: each row's terms are the CSR's values (``±n``, built
     exactly so) times the same entries, summed from 0.0 in the CSR's order; the transpose

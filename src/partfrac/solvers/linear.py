@@ -150,7 +150,7 @@ class BlasInfo:
 
 #: From this many unknowns on, a factorization with the reference BLAS warns
 #: (:class:`SlowBlasWarning`): 3D 1A (7 252 free DOF) took 1.10–1.12× the CPU time with it,
-#: the 8 000 spheres (20 634) 1.32–1.40×, 3D 2A (62 290) 1.69× (BENCHMARKS.md, session 15)
+#: the 8 000 spheres (20 634) 1.32–1.40×, 3D 2A (62 290) 1.69× (BENCHMARKS.md)
 BLAS_WARN_MIN_DOF = 10_000
 
 
@@ -453,9 +453,9 @@ def whitening(K: sp.spmatrix) -> Whitening | None:
 #: :func:`solves_accurately`: the largest residual accepted, relative to the right-hand side
 #: (∞-norms). A backward-stable solve leaves about 10⁻¹⁶ cond(K) of a random right-hand side,
 #: so this accepts conditions up to about 10⁹–10¹⁰; the supernodal Cholesky breaks down only
-#: near 10¹⁶, where the LDLᵀ fallback is asked. A factor of 3D 2A's singular stiffness (the
-#: loose pin before session 11: pivots 10⁻¹¹ of the largest, positive by round-off) left
-#: 24 % of a random right-hand side.
+#: near 10¹⁶, where the LDLᵀ fallback is asked. A factor of 3D 2A's singular stiffness (a
+#: transverse pin on a node its struts do not tie to the body: pivots 10⁻¹¹ of the largest,
+#: positive by round-off) left 24 % of a random right-hand side.
 SOLVE_RESIDUAL_MAX = 1e-6
 
 
