@@ -4,7 +4,7 @@ Every text file that ``git ls-files`` lists is searched, line by line, for
 
 * the word for a sitting of work, ``sess[i]on`` or its plural (any case);
 * ``work per[i]od`` and its plural;
-* the word ``w[a]ve`` (any case), other than a physical wave (``stress w[a]ve``, …);
+* the word ``w[a]ve`` (any case), other than a physical one (``stress w[a]ve``, …);
 * a numbered issue of this project: ``iss[u]e`` or ``iss[u]es`` and a number (with or
   without a number sign), or a number sign and a number alone in text (not a quoted colour,
   a CSS colour, an HTML entity or a shell's ``$#``);
@@ -36,8 +36,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: What a line must not say, by kind.
 FORBIDDEN: dict[str, re.Pattern[str]] = {
-    "sitting of work": re.compile(r"\bsess[i]ons?\b", re.IGNORECASE),
-    "work period": re.compile(r"\bwork per[i]ods?\b", re.IGNORECASE),
+    "sess" + "ion": re.compile(r"\bsess[i]ons?\b", re.IGNORECASE),
+    "work per" + "iod": re.compile(r"\bwork per[i]ods?\b", re.IGNORECASE),
     "w" + "ave": re.compile(r"\bw[a]ve\b", re.IGNORECASE),
     "numbered issue": re.compile(r"\biss[u]es? #?\d+\b", re.IGNORECASE),
     # a bare number sign and digits in text; a quoted colour, an HTML entity (&#12;), a
@@ -50,8 +50,8 @@ FORBIDDEN: dict[str, re.Pattern[str]] = {
 ALLOWED: tuple[re.Pattern[str], ...] = (
     # pytest's widest fixture scope is named so (``@pytest.fixture(scope="...")``)
     re.compile(r"""\bscope\s*=\s*(["'])sess[i]on\1"""),
-    # a physical wave (the model is quasi-static, but the dynamic codes it is compared with
-    # carry stress waves)
+    # a physical w[a]ve (the model is quasi-static, but the dynamic codes it is compared
+    # with carry stress w[a]ves)
     re.compile(
         r"\b(?:stress|elastic|shock|sound|acoustic|shear|pressure|plane|longitudinal|"
         r"transverse|travell?ing|standing|sine|square)[ -]w[a]ves?\b",
@@ -173,7 +173,7 @@ def test_each_kind_of_history_word_is_found(line: str) -> None:
         "https://github.com/numba/numba/iss" + "ues/1234",
         "tissue 4 of the sample",
         'PARTICLE = ("#e8d9b5", "#8' + '88888")',
-        "color: #3" + "33; &#1" + "2; $#",
+        "color: #" + "333; &#" + "12; $#",
         "a 64-digit sha256: " + "ab" * 32,
         "seed 1234567 and 7 fedcba9 words: not commits",
         "# 12 struts per node",
