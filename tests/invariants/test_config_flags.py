@@ -6,6 +6,10 @@ command sets exactly one key, by that key's flag, or is a declared pure command-
 (:data:`partfrac.cli.switches.SWITCHES`); an ensemble case's keys
 (:data:`partfrac.config.CASE_SCHEMA`) likewise. A flag added by hand to the parser, a key that
 loses its flag, or two keys sharing a flag name with different meanings all fail here.
+
+A flag is named after its key's last part, lower case, underscores as hyphens (``G_f``:
+``--g-f``), but for the few flags of :data:`NAMED_OTHERWISE`; a former name of a flag is one
+of its declared aliases (:class:`partfrac.cli.parser.DeprecatedFlag`).
 """
 
 from __future__ import annotations
@@ -15,9 +19,10 @@ from collections import Counter
 
 import pytest
 
-from partfrac.cli.parser import LAYOUTS, build_parser, flag_values
+from partfrac.cli.parser import LAYOUTS, DeprecatedFlag, build_parser, flag_values
 from partfrac.cli.switches import SWITCHES
-from partfrac.config import CASE_SCHEMA, FLAG_OF, SCHEMA, Key
+from partfrac.config import CASE_SCHEMA, FLAG_OF, SCHEMA, Flag, Key
+from partfrac.config.keys import key
 
 #: Every key of a run file and of an ensemble case, by its dotted name.
 KEYS: dict[str, Key] = {
@@ -26,6 +31,62 @@ KEYS: dict[str, Key] = {
     for s, keys in tables.items()
     for k, spec in keys.items()
 }
+
+
+#: The keys whose flag is not named after them, with that flag: the output folder, the paper
+#: specimen's name, and the inverted ParaView switch.
+NAMED_OTHERWISE = {
+    "output.dir": "--out",
+    "specimen.name": "--specimen",
+    "output.vtk": "--no-vtk",
+}
+
+
+def conventional_flag(dotted: str) -> str:
+    """The flag named after a key: its last part, lower case, underscores as hyphens."""
+    return "--" + dotted.rpartition(".")[2].lower().replace("_", "-")
+
+
+def misnamed_flags(keys: dict[str, Key]) -> dict[str, str]:
+    """The flags of ``keys`` that are named neither by the convention nor in
+    :data:`NAMED_OTHERWISE`, by key."""
+    out = {}
+    for dotted, spec in keys.items():
+        if spec.flag is None:
+            continue
+        expected = NAMED_OTHERWISE.get(dotted, conventional_flag(dotted))
+        if spec.flag.name != expected:
+            out[dotted] = spec.flag.name
+    return out
+
+
+def test_every_flag_is_named_after_its_key() -> None:
+    assert misnamed_flags(KEYS) == {}
+    assert set(NAMED_OTHERWISE) <= set(KEYS)  # no stale exception
+
+
+def test_a_misnamed_flag_is_found() -> None:
+    """The check above can fail: a flag in the former spelling, or a new exception, is
+    reported."""
+    old = key(float, 0.0, "x", flag=Flag("--Gf", "fracture energy, N/mm"))
+    other = key(float, 0.0, "x", flag=Flag("--fracture-energy", "fracture energy, N/mm"))
+    good = key(float, 0.0, "x", flag=Flag("--g-f", "fracture energy, N/mm"))
+    keys = {"material.G_f": old, "beam.G_f": other, "x.G_f": good, "output.dir": good}
+    assert misnamed_flags(keys) == {
+        "material.G_f": "--Gf",
+        "beam.G_f": "--fracture-energy",
+        "output.dir": "--g-f",
+    }
+
+
+def test_aliases_are_former_names_that_name_no_other_flag() -> None:
+    names = {spec.flag.name for spec in KEYS.values() if spec.flag is not None}
+    names |= {n for s in SWITCHES.values() for n in s.names}
+    for dotted, spec in KEYS.items():
+        if spec.flag is not None:
+            for alias in spec.flag.aliases:
+                assert alias.startswith("--") and alias not in names, (dotted, alias)
+                assert alias != conventional_flag(dotted), (dotted, alias)
 
 
 def _subparsers() -> dict[str, argparse.ArgumentParser]:
@@ -80,7 +141,12 @@ def test_every_flag_sets_one_key_or_is_a_switch(command: str) -> None:
             continue
         if action.dest in keyed:
             spec = KEYS[keyed[action.dest]]
-            assert spec.flag is not None and action.option_strings[0] == spec.flag.name
+            assert spec.flag is not None
+            if isinstance(action, DeprecatedFlag):  # a former name, hidden from the help
+                assert action.option_strings[0] in spec.flag.aliases
+                assert action.new == spec.flag.name and action.help == argparse.SUPPRESS
+            else:
+                assert action.option_strings[0] == spec.flag.name
         else:
             assert _switch_of(action) is not None, (
                 f"{command} {action.option_strings or action.dest}: sets no key and is no "

@@ -44,10 +44,10 @@ def test_a_bar_of_brittle_struts_breaks_before_it_completes() -> None:
     assert h.column("dissipated_energy")[-1] == pytest.approx(0.5 * P_w * u_p, rel=1e-12)
 
 
-@pytest.mark.parametrize("flags", [["--Gf", "0.000001"], ["--Ea", "100"]])
+@pytest.mark.parametrize("flags", [["--g-f", "0.000001"], ["--e-a", "100"]])
 def test_every_strut_brittle_completes_only_on_a_crack(tmp_path: Path, flags: list[str]) -> None:
-    # --Gf 1e-6: Δ_f = 2 G_f / f_t ≈ 7e-7 mm, far below every strut's Δ_p (≈ 1e-4 mm);
-    # --Ea 100: aggregate 300 times more compliant than the matrix, Δ_p ≈ 1 mm > Δ_f = 0.016 mm
+    # --g-f 1e-6: Δ_f = 2 G_f / f_t ≈ 7e-7 mm, far below every strut's Δ_p (≈ 1e-4 mm);
+    # --e-a 100: aggregate 300 times more compliant than the matrix, Δ_p ≈ 1 mm > Δ_f = 0.016 mm
     out = tmp_path / "run"
     proc = subprocess.run(
         [sys.executable, "-m", "partfrac", "tension", "--specimen", "1A", *flags]

@@ -88,11 +88,11 @@ def test_flags_are_recorded_in_the_summary(
         "1a",
         "--seed",
         "3",
-        "--Gf",
+        "--g-f",
         "0.03",
-        "--ft",
+        "--f-t",
         "2.5",
-        "--Em",
+        "--e-m",
         "25000",
         "--beta",
         "1.6",
@@ -147,7 +147,7 @@ def test_secant_unloading_runs(tmp_path: Path) -> None:
 
 def test_explicit_Ea(tmp_path: Path) -> None:
     out = tmp_path / "ea"
-    assert main(["tension", "--Ea", "90000", "--out", str(out), "--quiet"]) in (0, 1)
+    assert main(["tension", "--e-a", "90000", "--out", str(out), "--quiet"]) in (0, 1)
     assert json.loads((out / "summary.json").read_text())["parameters"]["E_a"] == 90000.0
 
 
@@ -166,10 +166,10 @@ def bad_csv(tmp_path: Path) -> Path:
             ["tension", "--stop-fraction", "1.5"],
             r"--stop-fraction: expected a fraction in \(0, 1\)",
         ),
-        (["tension", "--Gf", "-1"], "--Gf: expected a positive finite number in N/mm, got -1.0"),
+        (["tension", "--g-f", "-1"], "--g-f: expected a positive finite number in N/mm, got -1.0"),
         (["tension", "--specimen", "4A"], "--specimen: expected one of 1A"),
         (["tension", "--out", "{file}"], "--out: expected a directory .* existing file"),
-        (["tension", "--Gf", "abc"], "argument --Gf: expected a number, got 'abc'"),
+        (["tension", "--g-f", "abc"], "argument --g-f: expected a number, got 'abc'"),
         (["tension", "--seed", "-1"], r"argument --seed: expected an integer in \[0, 2\*\*64\)"),
         (["tension", "--depth", "30"], "--depth/--length: only with --particles"),
         (["generate", "--specimen", "4A", "--out", "{tmp}/p.csv"], "--specimen: expected one of"),
@@ -201,10 +201,10 @@ def test_help_states_units(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["tension", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     for flag, unit in [
-        ("--Gf", "N/mm"),
-        ("--ft", "MPa"),
-        ("--Em", "MPa"),
-        ("--Ea", "MPa"),
+        ("--g-f", "N/mm"),
+        ("--f-t", "MPa"),
+        ("--e-m", "MPa"),
+        ("--e-a", "MPa"),
         ("--thickness", "mm"),
         ("--grip-width", "mm"),
         ("--max-displacement", "mm"),

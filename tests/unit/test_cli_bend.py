@@ -127,7 +127,7 @@ def test_props_and_material_flags(tmp_path: Path) -> None:
     assert (p["G_f"], p["f_t"]) == BEAM_PROPERTY_SETS[2] == (0.024, 1.5)
     assert p["max_displacement"] == 0.002
     out = tmp_path / "own"
-    argv = ["bend", "--props", "3", "--ft", "2.5", "--Em", "25000", "--unloading", "secant"]
+    argv = ["bend", "--props", "3", "--f-t", "2.5", "--e-m", "25000", "--unloading", "secant"]
     argv += ["--max-displacement", "0.002", "--no-vtk", "--quiet", "--out", str(out)]
     assert main(argv) == 0
     p = json.loads((out / "summary.json").read_text())["parameters"]
@@ -265,7 +265,7 @@ def test_bend_config_round_trip() -> None:
         (["bend", "--depth", "-1"], r"--depth: expected a positive finite number in mm"),
         (["bend", "--props", "4"], r"argument --props: invalid choice: 4"),
         (["bend", "--pad-width", "40"], r"--pad-width: expected a radius in \(0, S/4 = 24\)"),
-        (["bend", "--Gf", "-1"], r"--Gf: expected a positive finite number in N/mm"),
+        (["bend", "--g-f", "-1"], r"--g-f: expected a positive finite number in N/mm"),
         (["bend", "--overhang", "-2"], r"--overhang: expected a finite number >= 0 in mm"),
         (["bend", "--control", "arc"], r"argument --control: invalid choice: 'arc'"),
         (["bend", "--stop-fraction", "2"], r"--stop-fraction: expected a fraction in \(0, 1\)"),
@@ -274,7 +274,7 @@ def test_bend_config_round_trip() -> None:
         (["size-effect", "--props", "2"], r"--props: only with --test bend"),
         (["size-effect", "--test", "bend", "--g", "6"], r"--g-prime: expected g and g_prime"),
         (["size-effect", "--test", "bend", "--notch-ratio", "1.5"], r"--notch-ratio: expected"),
-        (["size-effect", "--test", "bend", "--E", "-3"], r"argument --E: expected a positive"),
+        (["size-effect", "--test", "bend", "--e", "-3"], r"argument --e: expected a positive"),
         (["size-effect", "--control", "cmod"], r"--control: cmod needs a notched beam"),
         (
             ["size-effect", "--test", "bend", "--scheduler", "tcp://h:1", "--workers", "2"],

@@ -80,7 +80,7 @@ def test_size_effect_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 
 def test_size_effect_records_material_flags(tmp_path: Path) -> None:
     out = tmp_path / "se"
-    argv = ["size-effect", "--sizes", "1A", "2A", "--seeds", "0", "--Gf", "0.03", "--ft", "2.5"]
+    argv = ["size-effect", "--sizes", "1A", "2A", "--seeds", "0", "--g-f", "0.03", "--f-t", "2.5"]
     assert main([*argv, "--out", str(out), "--quiet"]) in (0, 1)
     fit = json.loads((out / "fit.json").read_text())
     assert fit["f_u"] == 2.5  # defaults to f_t
@@ -121,9 +121,10 @@ def test_size_effect_fits_a_table(tmp_path: Path, capsys: pytest.CaptureFixture[
         (["size-effect", "--sizes", "1A", "4A"], r"--sizes: expected a non-empty list of paper"),
         (
             ["size-effect", "--seeds", "-1"],
-            r"argument --seeds: expected an integer in \[0, 2\*\*64\)",
+            r"^partfrac: error: --seeds: expected seeds like '0 1 2', '0-9' or '0-9,20-29', "
+            r"got '-1'; a seed is ASCII digits 0-9",
         ),
-        (["size-effect", "--Gf", "0"], r"--Gf: expected a positive finite number in N/mm"),
+        (["size-effect", "--g-f", "0"], r"--g-f: expected a positive finite number in N/mm"),
         (["size-effect", "--stop-fraction", "0"], r"--stop-fraction: expected a fraction"),
         (["size-effect", "--table", "{tmp}/none.csv"], r"no such file"),
         (["size-effect", "--table", "{bad}"], r"has no column 'sigma_N'"),

@@ -65,9 +65,9 @@ def test_cli_refuses_a_gauge_control_before_packing(
 @pytest.mark.parametrize(
     "argv",
     [
-        ["tension", "--specimen", "1A", "--driver", "steps", "--Gf", "0.000001"],
-        ["tension", "--specimen", "1A", "--driver", "steps", "--Ea", "100"],
-        ["bend", "--depth", "36", "--driver", "steps", "--Gf", "0.000001"],
+        ["tension", "--specimen", "1A", "--driver", "steps", "--g-f", "0.000001"],
+        ["tension", "--specimen", "1A", "--driver", "steps", "--e-a", "100"],
+        ["bend", "--depth", "36", "--driver", "steps", "--g-f", "0.000001"],
     ],
 )
 def test_cli_refuses_brittle_struts_of_the_step_driver(argv: list[str], tmp_path: Path) -> None:

@@ -55,19 +55,18 @@ def test_parse_seeds_forms() -> None:
     assert parse_seeds([3, 1]) == (1, 3)
 
 
+_FORM = r"seeds: expected seeds like '0 1 2', '0-9' or '0-9,20-29', got "
+
+
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("", "seeds: expected at least one seed"),
-        (
-            "0-x",
-            r"seeds: expected an integer in \[0, 2\*\*64\) in ASCII digits or a range .* "
-            "got '0-x'",
-        ),
-        ("-1", "seeds: expected an integer in \\[0, 2\\*\\*64\\) in ASCII digits or a range"),
-        ("9-3", "seeds: expected a range whose end is not below its start, got '9-3'"),
-        ("0-3,2", r"seeds: expected each seed once, got \[2\] repeated"),
-        ("0-2000000", "seeds: expected at most 1000000 seeds"),
+        ("", _FORM + "'' .at least one seed."),
+        ("0-x", _FORM + r"'0-x' .a seed is ASCII digits 0-9, a range two seeds joined by '-'."),
+        ("-1", _FORM + "'-1' .a seed is ASCII digits"),
+        ("9-3", _FORM + r"'9-3' .a range runs upwards, as '3-9'.$"),
+        ("0-3,2", _FORM + r"'0-3,2' .each seed once .* repeated: 2.$"),
+        ("0-2000000", _FORM + "'0-2000000' .at most 1000000 seeds."),
     ],
 )
 def test_parse_seeds_errors(text, match) -> None:
@@ -76,9 +75,11 @@ def test_parse_seeds_errors(text, match) -> None:
 
 
 def test_children_of_one_seed_sequence() -> None:
-    """Realisation k packs with SeedSequence(root_seed).spawn(k + 1)[k]; the index does not
-    depend on which other seeds are run."""
-    case = EnsembleCase(sizes=("1A", "2A"), props=({}, {"G_f": 0.048}), root_seed=11)
+    """With seed_mode "spawn", realisation k packs with SeedSequence(root_seed).spawn(k + 1)[k];
+    the index does not depend on which other seeds are run."""
+    case = EnsembleCase(
+        sizes=("1A", "2A"), props=({}, {"G_f": 0.048}), root_seed=11, seed_mode="spawn"
+    )
     reals = realisations(case, "0-4")
     assert sorted(r.index for r in reals) == list(range(20))
     children = np.random.SeedSequence(11).spawn(20)
@@ -89,8 +90,9 @@ def test_children_of_one_seed_sequence() -> None:
         )
     again = {r.name: r.index for r in realisations(case, "3-4,9")}
     assert all(again[r.name] == r.index for r in reals if r.name in again)
-    direct = realisations(dataclasses.replace(case, seeding="direct"), "3")[0]
+    direct = realisations(dataclasses.replace(case, seed_mode="direct"), "3")[0]
     assert np.array_equal(direct.rng().random(4), np.random.default_rng(3).random(4))
+    assert realisations(dataclasses.replace(case, seed_mode="direct"), "3")[0] == direct
 
 
 # ---------------------------------------------------------------------------- the case
@@ -149,10 +151,14 @@ seed = 5
         ),
         ("props = {G_f = 0.024}", "ensemble.props: expected a non-empty list of tables"),
         ('sizez = ["1A"]', "ensemble.sizez: expected one of the keys test, sizes"),
-        ('seeds = "3-1"', "ensemble.seeds: expected a range whose end is not below"),
+        ('seeds = "3-1"', r"ensemble.seeds: expected seeds like .*, got '3-1' .a range runs up"),
         ("d_a = 0", "ensemble.d_a: expected a positive number in mm, got 0"),
         ('figures = "yes"', "ensemble.figures: expected true or false"),
-        ('seeding = "random"', "ensemble.seeding: expected 'spawn' or 'direct'"),
+        ('seed_mode = "random"', "ensemble.seed_mode: expected 'direct' or 'spawn'"),
+        (
+            'seeding = "spawn"\nseed_mode = "spawn"',
+            "ensemble.seeding: expected ensemble.seed_mode alone",
+        ),
         (
             "[ensemble.control]\nstop_fraction = 1.5",
             r"ensemble.control.stop_fraction: expected a fraction in \(0, 1\), got 1.5",
@@ -192,7 +198,7 @@ def test_engine_arguments_checked(tmp_path) -> None:
         run_ensemble(CASE_1A, "0", tmp_path, workers=1, retries=-1)
     with pytest.raises(EnsembleCaseError, match="workers: expected no --workers with"):
         run_ensemble(CASE_1A, "0", tmp_path, workers=2, scheduler="tcp://127.0.0.1:1")
-    with pytest.raises(EnsembleCaseError, match="seeds: expected seed indices"):
+    with pytest.raises(EnsembleCaseError, match="seeds: expected seeds like '0 1 2'"):
         run_ensemble(CASE_1A, None, tmp_path, workers=1)
 
 
@@ -429,7 +435,10 @@ def test_command_line(tmp_path, capsys) -> None:
     assert main_from_args(args) == 0 and capsys.readouterr().out == ""
     bad = _parse([str(case), "--seeds", "3-1", "--out", str(tmp_path / "o")])
     assert main_from_args(bad) == 2
-    assert capsys.readouterr().err.startswith("partfrac: error: --seeds: expected a range")
+    assert capsys.readouterr().err == (
+        "partfrac: error: --seeds: expected seeds like '0 1 2', '0-9' or '0-9,20-29', got "
+        "'3-1' (a range runs upwards, as '1-3')\n"
+    )
     bend = _write(tmp_path / "bend.toml", '[ensemble]\ntest = "bend"\n')
     assert main_from_args(_parse([str(bend), "--seeds", "0", "--out", str(tmp_path / "b")])) == 2
     assert "not implemented yet" in capsys.readouterr().err

@@ -174,7 +174,7 @@ def test_bend_dask_worker_killed_mid_run(cluster, tmp_path) -> None:
     killer.join(timeout=5.0)
     assert killed
     out = tmp_path / "cli"
-    argv = ["size-effect", "--test", "bend", "--sizes", "36", "--seeds", "0", "1", "--E", "30000"]
+    argv = ["size-effect", "--test", "bend", "--sizes", "36", "--seeds", "0", "1", "--e", "30000"]
     code = main([*argv, "--scheduler", cluster.scheduler_address, "--quiet", "--out", str(out)])
     assert code == 1  # one depth: the runs are written, the law cannot be fitted
     cli = json.loads((out / "fit.json").read_text())

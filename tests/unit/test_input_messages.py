@@ -38,14 +38,14 @@ def _csv(tmp_path: Path, rows: str) -> Path:
         (["bend", "--span", "1"], ["--span:", "particles fit in", "7 x 36 mm"]),
         (["bend", "--beta", "20"], ["--beta:", "default pad width", "120 mm"]),
         (["tension", "--beta", "20"], ["--beta:", "default grip width", "120 mm"]),
-        (["tension", "--Em", "1e308"], ["--Em:", "1e+308"]),
+        (["tension", "--e-m", "1e308"], ["--e-m:", "1e+308"]),
     ],
 )
 def test_edge_values_name_the_flag_given(
     tmp_path: Path, argv: list[str], words: list[str], capsys: pytest.CaptureFixture[str]
 ) -> None:
     line = _bad([*argv, "--out", str(tmp_path / "o")], capsys, *words)
-    assert "--pad-width" not in line and "--grip-width" not in line and "--Ea" not in line
+    assert "--pad-width" not in line and "--grip-width" not in line and "--e-a" not in line
     assert not (tmp_path / "o").exists()
 
 

@@ -160,7 +160,7 @@ def test_seeds_are_ascii_digits(
     "argv",
     [
         ["tension", "--dim", "٢"],
-        ["tension", "--ft", "٣"],
+        ["tension", "--f-t", "٣"],
         ["tension", "--vtk-steps", "٢"],
         ["bend", "--depth", "٣٦"],
         ["size-effect", "--workers", "٢"],
@@ -234,13 +234,13 @@ def test_ensemble_flags_are_not_abbreviated(
 @pytest.mark.parametrize(
     ("flag", "value"),
     [
-        ("--ft", "1e308"),
-        ("--ft", "1e-320"),
-        ("--Gf", "1e308"),
-        ("--Gf", "1e-320"),
-        ("--Em", "1e308"),
-        ("--Em", "1e-310"),
-        ("--Ea", "1e308"),
+        ("--f-t", "1e308"),
+        ("--f-t", "1e-320"),
+        ("--g-f", "1e308"),
+        ("--g-f", "1e-320"),
+        ("--e-m", "1e308"),
+        ("--e-m", "1e-310"),
+        ("--e-a", "1e308"),
         ("--gamma", "1e-320"),
         ("--beta", "1e308"),
         ("--thickness", "1e308"),
@@ -263,7 +263,7 @@ def test_extreme_floats_name_their_flag(
 
 @pytest.mark.parametrize(
     ("flag", "value"),
-    [("--depth", "1e-320"), ("--span", "1e308"), ("--Em", "1e308"), ("--ft", "1e-320")],
+    [("--depth", "1e-320"), ("--span", "1e308"), ("--e-m", "1e308"), ("--f-t", "1e-320")],
 )
 def test_extreme_floats_of_a_beam(
     tmp_path: Path, flag: str, value: str, capsys: pytest.CaptureFixture[str]
@@ -274,8 +274,8 @@ def test_extreme_floats_of_a_beam(
 def test_default_E_a_beyond_the_bound_names_E_m(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    # E_m = 1e30 is carried, but the default E_a = 6 E_m is not: the user typed --Em
-    _bad(["tension", "--Em", "1e30", "--out", str(tmp_path / "o")], capsys, "--Em:", "6 E_m")
+    # E_m = 1e30 is carried, but the default E_a = 6 E_m is not: the user typed --e-m
+    _bad(["tension", "--e-m", "1e30", "--out", str(tmp_path / "o")], capsys, "--e-m:", "6 E_m")
 
 
 def test_api_refuses_extreme_material() -> None:

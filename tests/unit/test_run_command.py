@@ -57,7 +57,7 @@ def test_run_file_equals_the_flags(tmp_path: Path) -> None:
     )
     assert main(["run", str(case), "--quiet"]) == 0
     assert not (tmp_path / "a" / "vtk").exists() and not (tmp_path / "a" / "history.h5").exists()
-    flags = ["--specimen", "1B", "--seed", "2", "--Gf", "0.03", "--unloading", "secant"]
+    flags = ["--specimen", "1B", "--seed", "2", "--g-f", "0.03", "--unloading", "secant"]
     out_b = tmp_path / "b"
     assert main(["tension", *flags, "--max-step", "0.002", "--out", str(out_b), "--quiet"]) == 0
     a = np.loadtxt(tmp_path / "a" / "curve.csv", delimiter=",", skiprows=1)

@@ -32,9 +32,9 @@ def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the flags of ``partfrac ensemble`` to an argparse (sub)parser.
 
-    ``CASE`` (TOML file), ``--seeds``, ``--out``, ``--workers``, ``--scheduler``,
-    ``--retries``, ``--figures``, ``--quiet``; run them with :func:`main_from_args` (or
-    :func:`prepare`, which returns the job). The flags are those of
+    ``CASE`` (TOML file), ``--seeds``, ``--seed-mode``, ``--out``, ``--workers``,
+    ``--scheduler``, ``--retries``, ``--figures``, ``--quiet``; run them with
+    :func:`main_from_args` (or :func:`prepare`, which returns the job). The flags are those of
     :data:`partfrac.cli.parser.LAYOUTS` (``ensemble``).
     """
     from partfrac.cli.parser import LAYOUTS, add_layout
@@ -83,6 +83,7 @@ def _report_text(s: EnsembleSummary) -> str:
 
 _FLAGS = {
     "seeds": "--seeds",
+    "ensemble.seed_mode": "--seed-mode",
     "workers": "--workers",
     "scheduler": "--scheduler",
     "retries": "--retries",
@@ -111,6 +112,8 @@ def prepare(args: argparse.Namespace) -> Callable[[], int]:
     case = load_case(args.case)
     if args.figures:
         case = dataclasses.replace(case, figures=True)
+    if args.seed_mode is not None:
+        case = dataclasses.replace(case, seed_mode=args.seed_mode)
     seeds = None if args.seeds is None else " ".join(args.seeds)
     realisations(case, seeds)  # checks the seeds
     check_engine(args.workers, args.scheduler, args.retries)

@@ -8,15 +8,19 @@ turning failures into one line on stderr and an exit code (:mod:`partfrac.cli.er
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 from partfrac.cli.errors import report_error, write_failed
 from partfrac.cli.parser import build_parser
+from partfrac.config import ConfigDeprecationWarning
 from partfrac.errors import PartfracError
 from partfrac.runs.recording import Job
 
-__all__ = ["main", "prepare"]
+__all__ = ["deprecations_shown", "main", "prepare"]
 
 
 def prepare(args: argparse.Namespace) -> Job:
@@ -34,6 +38,26 @@ def prepare(args: argparse.Namespace) -> Job:
         "run": file_commands.run,
     }
     return commands[args.command](args)
+
+
+@contextlib.contextmanager
+def deprecations_shown() -> Iterator[None]:
+    """Within: each :class:`~partfrac.config.ConfigDeprecationWarning` (a flag or a key of a
+    former name) is shown once as one line on stderr, ``partfrac: --Gf is deprecated, use
+    --g-f``, whatever the warning filters (Python hides a ``DeprecationWarning`` by
+    default); other warnings as usual."""
+    shown = warnings.showwarning
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, ConfigDeprecationWarning):
+            print(f"partfrac: {message}", file=sys.stderr)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", ConfigDeprecationWarning)
+        warnings.showwarning = show
+        yield
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -55,8 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     with SignalGuard():
         try:
             try:
-                args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-                job = prepare(args)
+                with deprecations_shown():
+                    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+                    job = prepare(args)
             except SystemExit as exc:  # --help, --version
                 return exc.code if isinstance(exc.code, int) else 0
             except (ValueError, RuntimeError, OSError) as exc:  # PackingError is a RuntimeError

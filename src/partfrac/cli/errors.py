@@ -1,7 +1,7 @@
 """How ``partfrac`` reports a failure: one line on stderr and an exit code.
 
 Bad input (a flag, a run file, an output directory that cannot be used) is
-``partfrac: error: ...`` and exit code 2, naming the flag for a command line (``--Gf``) and
+``partfrac: error: ...`` and exit code 2, naming the flag for a command line (``--g-f``) and
 the file and dotted key for a run file; an output file that could not be written is exit
 code 3, naming the file and the system's error.
 """

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 from partfrac.cli.switches import SWITCHES
 from partfrac.config import Flag, key_of
+from partfrac.config.values import warn_renamed
 from partfrac.runs.errors import InputError
 
 if TYPE_CHECKING:
@@ -28,6 +29,7 @@ __all__ = [
     "COMMAND_TEXTS",
     "LAYOUTS",
     "Arg",
+    "DeprecatedFlag",
     "OneOf",
     "Parser",
     "add_layout",
@@ -199,6 +201,7 @@ LAYOUTS: Mapping[str, tuple[Item, ...]] = {
     "ensemble": (
         Arg("case_file"),
         Arg("ensemble.seeds"),
+        Arg("ensemble.seed_mode"),
         Arg("ensemble_out"),
         *_ENGINE_ARGS,
         Arg("ensemble.figures"),
@@ -254,8 +257,9 @@ COMMAND_TEXTS: Mapping[str, tuple[str, str]] = {
         "the size effect fit with bootstrap intervals",
         "Run the realisations of a study described by a TOML case file ([ensemble] table) "
         "on a local process pool (--workers) or an existing Dask cluster (--scheduler). "
-        "Child seeds come from one SeedSequence: the results do not depend on the engine "
-        "or the number of workers. Units: mm, N, MPa, N/mm.",
+        "Realisation seed N packs as partfrac tension --seed N (--seed-mode spawn: children "
+        "of the case's root_seed); the results do not depend on the engine or the number of "
+        "workers. Units: mm, N, MPa, N/mm.",
     ),
     "paper": (
         "regenerate the paper's direct-tension study (Table 1, Figs. 3-11) and write report.md",
@@ -273,7 +277,7 @@ COMMAND_TEXTS: Mapping[str, tuple[str, str]] = {
 
 
 def flag_of_key(dotted: str) -> Flag:
-    """The flag of a dotted key (``material.G_f``: ``--Gf``).
+    """The flag of a dotted key (``material.G_f``: ``--g-f``).
 
     Raises
     ------
@@ -286,7 +290,29 @@ def flag_of_key(dotted: str) -> Flag:
     return flag
 
 
-def _add(target: Any, command: str, arg: Arg, keyed: list[tuple[str, str]]) -> argparse.Action:
+class DeprecatedFlag(argparse.Action):
+    """A former name of a flag (``--Gf``): stores its value where the flag does (``--g-f``),
+    with a :class:`~partfrac.config.ConfigDeprecationWarning` naming the new name (shown by
+    ``partfrac`` as one line on stderr). Hidden from the help."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, *, new: str, **kwargs: Any):
+        super().__init__(option_strings, dest, **kwargs)
+        self.new = new
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        warn_renamed(option_string or self.option_strings[0], self.new)
+        setattr(namespace, self.dest, values)
+
+
+def _add(
+    target: Any, parser: Any, command: str, arg: Arg, keyed: list[tuple[str, str]]
+) -> argparse.Action:
     if arg.ref in SWITCHES:
         switch = SWITCHES[arg.ref]
         kwargs = switch.kwargs_of(command)
@@ -299,6 +325,17 @@ def _add(target: Any, command: str, arg: Arg, keyed: list[tuple[str, str]]) -> a
         kwargs["required"] = True
     action = target.add_argument(use.name, **kwargs)
     keyed.append((action.dest, arg.ref))
+    for alias in use.aliases:  # on the parser: hidden, and in no group of the help
+        same = {k: v for k, v in use.kwargs.items() if k in ("type", "nargs", "choices")}
+        parser.add_argument(
+            alias,
+            action=DeprecatedFlag,
+            new=use.name,
+            dest=action.dest,
+            default=argparse.SUPPRESS,
+            help=argparse.SUPPRESS,
+            **same,
+        )
     return action  # type: ignore[no-any-return]
 
 
@@ -317,9 +354,9 @@ def add_layout(parser: argparse.ArgumentParser, command: str, items: Sequence[It
         if isinstance(item, OneOf):
             exclusive = group(item.args[0].group).add_mutually_exclusive_group()
             for arg in item.args:
-                _add(exclusive, command, arg, keyed)
+                _add(exclusive, parser, command, arg, keyed)
         else:
-            _add(group(item.group), command, item, keyed)
+            _add(group(item.group), parser, command, item, keyed)
     parser.set_defaults(flag_keys=tuple(keyed))
 
 

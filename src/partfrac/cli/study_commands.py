@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from partfrac.cli import report
 from partfrac.cli.errors import report_error
-from partfrac.cli.parser import config_from_flags
+from partfrac.cli.parser import config_from_flags, flag_of_key
 from partfrac.config import flag_of
 from partfrac.config.keys import real_text
 from partfrac.paper import AGGREGATE_TO_MATRIX
@@ -44,7 +44,8 @@ def size_effect(args: argparse.Namespace) -> Job:
     if bend and args.sizes is not None:
         values["size_effect"] = {"sizes": [_depth_of(text) for text in args.sizes]}
     if not bend:
-        given = [k for k in _BEND_KEYS if getattr(args, k) is not None]
+        dests = {k: flag_of_key(f"size_effect.{k}").dest for k in _BEND_KEYS}
+        given = [k for k in _BEND_KEYS if getattr(args, dests[k]) is not None]
         if given:
             raise InputError(f"{flag_of(given[0])}: only with --test bend")
     from partfrac.studies.campaign import check_engine

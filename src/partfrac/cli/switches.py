@@ -1,6 +1,6 @@
 """The pure command-line switches of ``partfrac``: arguments that set no configuration key.
 
-Every other flag is a key's (:attr:`partfrac.config.Key.flag`): ``--Gf`` sets
+Every other flag is a key's (:attr:`partfrac.config.Key.flag`): ``--g-f`` sets
 ``material.G_f``. The switches here say how to run (``--quiet``, ``--workers``), what to do
 instead of a run (``--resume``, ``--dump-config``, ``--version``) or name a file that is no
 run setting (the run file of ``partfrac run``, the CSV file of ``partfrac generate --out``).

@@ -48,7 +48,9 @@ The package: :mod:`~partfrac.config.values` (the error and the value parsers),
 :mod:`~partfrac.config.sections_study`, :mod:`~partfrac.config.schema` (the sections and the
 commands), :mod:`~partfrac.config.run_config` (:class:`RunConfig` and its TOML),
 :mod:`~partfrac.config.loading` (reading and checking), and the ensemble case file
-(:mod:`~partfrac.config.ensemble_case`, :mod:`~partfrac.config.seeds`).
+(:mod:`~partfrac.config.ensemble_case`, its keys :mod:`~partfrac.config.case_keys`, and
+:mod:`~partfrac.config.seeds`: the one syntax of every seed list, ``0 1 2``, ``0-9``,
+``0-9,20-29``, and the realisations).
 """
 
 from partfrac.config.ensemble_case import (
@@ -72,8 +74,23 @@ from partfrac.config.schema import (
     key_of,
     used_keys,
 )
-from partfrac.config.seeds import Realisation, parse_seeds, realisations, seeds_of
-from partfrac.config.values import BEAM_PROPERTY_SETS, ConfigError, EnsembleCaseError, Said
+from partfrac.config.seeds import (
+    SEED_MODES,
+    SEEDS_EXPECTED,
+    Realisation,
+    parse_seeds,
+    read_seeds,
+    realisations,
+    seed_items,
+    seeds_of,
+)
+from partfrac.config.values import (
+    BEAM_PROPERTY_SETS,
+    ConfigDeprecationWarning,
+    ConfigError,
+    EnsembleCaseError,
+    Said,
+)
 
 __all__ = [
     "BEAM_PROPERTY_SETS",
@@ -86,6 +103,9 @@ __all__ = [
     "MAX_BYTES",
     "PROPS_KEYS",
     "SCHEMA",
+    "SEEDS_EXPECTED",
+    "SEED_MODES",
+    "ConfigDeprecationWarning",
     "ConfigError",
     "EnsembleCase",
     "EnsembleCaseError",
@@ -102,7 +122,9 @@ __all__ = [
     "load_config",
     "loads_config",
     "parse_seeds",
+    "read_seeds",
     "realisations",
+    "seed_items",
     "seeds_of",
     "used_keys",
 ]

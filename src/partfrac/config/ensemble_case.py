@@ -1,42 +1,39 @@
-"""The ensemble case: its TOML file, its keys and their checks.
+"""The ensemble case: its TOML file and the checks of its keys.
 
 The case is a TOML file with one ``[ensemble]`` table (read with :mod:`tomllib`, checked once
 by :func:`load_case`; every error names the key, what was expected and what was given, as a
-run file's do); see :mod:`partfrac.studies.ensemble` for what the keys mean, and
-:mod:`partfrac.config.seeds` for the seeds and realisations. Its keys are declared like a run
-file's (:func:`partfrac.config.keys.key`, parsers of :mod:`partfrac.config.values`):
-:data:`ENSEMBLE` (``[ensemble]``), :data:`CONTROL` (``[ensemble.control]``),
-:data:`BOOTSTRAP` (``[ensemble.bootstrap]``) and :data:`PROPS` (each table of
-``ensemble.props``); ``--seeds`` and ``--figures`` of ``partfrac ensemble`` are the flags of
-``ensemble.seeds`` and ``ensemble.figures``. Units: mm, MPa, N/mm.
+run file's do); see :mod:`partfrac.studies.ensemble` for what the keys mean,
+:mod:`partfrac.config.case_keys` for their declarations and :mod:`partfrac.config.seeds` for
+the seeds and realisations. Units: mm, MPa, N/mm.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import inspect
-import math
 import os
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
-from partfrac.config.keys import Flag, Key, key
-from partfrac.config.seeds import parse_seeds
-from partfrac.config.values import (
-    BadValue,
-    EnsembleCaseError,
-    Said,
-    boolean,
-    integer,
-    is_number,
-    number,
+from partfrac.config.case_keys import (
+    BOOTSTRAP,
+    CASE_SCHEMA,
+    CONTROL,
+    CONTROL_KEYS,
+    ENSEMBLE,
+    NOT_YET,
+    PROPS,
+    PROPS_KEYS,
+    RENAMED,
+    parsed,
 )
+from partfrac.config.seeds import parse_seeds
+from partfrac.config.values import BadValue, EnsembleCaseError, Said, warn_renamed
 from partfrac.paper import AGGREGATE_TO_MATRIX, MAX_AGGREGATE
-from partfrac.validation import MAGNITUDE_TEXT, SEED_EXPECTED, carried, is_seed
+from partfrac.validation import MAGNITUDE_TEXT, carried
 
 __all__ = [
     "BOOTSTRAP",
@@ -55,250 +52,6 @@ __all__ = [
 #: Largest ensemble case file read, bytes (1 MiB): a case is a few hundred bytes; the bound
 #: refuses ``/dev/zero``-like or runaway inputs before they are read into memory.
 CASE_MAX_BYTES = 1024 * 1024
-
-
-# ---------------------------------------------------------------------------- parsers
-def _exactly(options: tuple[Any, ...], expected: str) -> Callable[[Any], Any]:
-    """One of ``options``, exactly as written (no case folding)."""
-
-    def parse(value: Any) -> Any:
-        if not (isinstance(value, str) and value in options):
-            raise BadValue(expected)
-        return value
-
-    return parse
-
-
-def _seed_number(value: Any) -> Any:
-    """A seed, an integer in [0, 2**64) (numpy's integers too), returned as given."""
-    if not is_seed(value):
-        raise BadValue(SEED_EXPECTED)
-    return value
-
-
-def _positive(expected: str) -> Callable[[Any], float]:
-    """A positive finite number (of any magnitude)."""
-
-    def parse(value: Any) -> float:
-        if not (is_number(value) and math.isfinite(value) and value > 0):
-            raise BadValue(expected)
-        return float(value)
-
-    return parse
-
-
-def _finite(value: Any) -> float:
-    """A finite number of the magnitudes the model carries (its range is SolverOptions')."""
-    try:
-        ok = is_number(value) and math.isfinite(value)
-    except OverflowError:  # an integer beyond the float range
-        ok = False
-    if not ok:
-        raise BadValue("a finite number")
-    if not carried(float(value)):
-        raise BadValue(f"a finite number of {MAGNITUDE_TEXT}")
-    return float(value)
-
-
-def _in_case(value: Any) -> Any:
-    """A value checked by :class:`EnsembleCase` itself (a list, a table of tables)."""
-    return value
-
-
-def parsed(spec: Key, name: str, value: Any, source: str | None) -> Any:
-    """``value`` parsed by the key ``spec`` (dotted ``name``), or an
-    :class:`EnsembleCaseError` naming the key, what was expected and what was received."""
-    try:
-        return spec.parse(value)
-    except BadValue as bad:
-        raise EnsembleCaseError(name, bad.expected, value, source) from None
-
-
-# ---------------------------------------------------------------------------- the keys
-_PROPS_DEFAULT = "that of partfrac.specimens.direct_tension"
-_CONTROL_DEFAULT = "that of partfrac.solvers.events.SolverOptions"
-
-
-def _props_key(unit: str, doc: str, unset: str = _PROPS_DEFAULT) -> Key:
-    return key(
-        number(f"a positive finite number in {unit}", lambda x: x > 0),
-        None,
-        doc,
-        unset=unset,
-        file_only=True,
-    )
-
-
-#: Each table of ``ensemble.props``: keywords of :func:`partfrac.specimens.direct_tension`
-#: (their defaults are its own).
-PROPS: Mapping[str, Key] = MappingProxyType(
-    {
-        "G_f": _props_key("N/mm", "fracture energy of the matrix layer G_f, N/mm"),
-        "f_t": _props_key("MPa", "tensile strength of the matrix f_t, MPa"),
-        "E_m": _props_key("MPa", "Young's modulus of the matrix E_m, MPa"),
-        "E_a": _props_key(
-            "MPa (default 6 E_m)", "Young's modulus of the particles E_a, MPa", "6 E_m"
-        ),
-        "unloading": key(
-            _exactly(("parallel", "secant"), "'parallel' or 'secant'"),
-            None,
-            "unloading of a softened strut: parallel (paper) or secant",
-            unset=_PROPS_DEFAULT,
-            file_only=True,
-        ),
-        "beta": _props_key("dimensionless", "influence-zone factor beta"),
-        "gamma": _props_key("dimensionless", "particle-segment factor gamma"),
-        "thickness": _props_key("mm", "thickness b, mm"),
-        "grip_width": _props_key(
-            "mm (default beta r_max)", "width of each rigid grip band, mm", "beta r_max"
-        ),
-    }
-)
-
-
-def _control_key(doc: str) -> Key:
-    return key(_finite, None, doc, unset=_CONTROL_DEFAULT, file_only=True)
-
-
-#: ``[ensemble.control]``: keywords of :func:`partfrac.run` (their defaults are
-#: :class:`~partfrac.solvers.events.SolverOptions`').
-CONTROL: Mapping[str, Key] = MappingProxyType(
-    {
-        "stop_fraction": _control_key("stop once the load has fallen to this fraction of the peak"),
-        "max_displacement": _control_key("or stop at this load-point displacement, mm"),
-        "max_step": _control_key("largest load-point displacement increment of a step, mm"),
-        "tol": _control_key("relative equilibrium residual accepted at the end of a step"),
-        "allow_snapback": key(
-            boolean,
-            None,
-            "follow the equilibrium path through snapbacks",
-            unset=_CONTROL_DEFAULT,
-            file_only=True,
-        ),
-        "max_steps": key(
-            integer("a positive integer", lambda n: n >= 1),
-            None,
-            "most steps of one run",
-            unset=_CONTROL_DEFAULT,
-            file_only=True,
-        ),
-        "driver": key(
-            _exactly(("events", "steps"), "'events' or 'steps'"),
-            None,
-            "events (exact, one step per strut event) or steps (finite steps)",
-            unset=_CONTROL_DEFAULT,
-            file_only=True,
-        ),
-        "steps_per_crack": _control_key(
-            "steps driver: steps to dissipate the fracture energy of one cross-section"
-        ),
-    }
-)
-
-#: ``[ensemble.bootstrap]``: the resamples of the size effect fit.
-BOOTSTRAP: Mapping[str, Key] = MappingProxyType(
-    {
-        "n_resamples": key(
-            integer("an integer in [1, 100000]", lambda n: 1 <= n <= 100_000),
-            1000,
-            "number of bootstrap resamples of the size effect fit",
-            file_only=True,
-        ),
-        "seed": key(
-            _seed_number,
-            None,
-            "seed of the bootstrap; property set j uses default_rng([seed, j])",
-            unset="root_seed",
-            file_only=True,
-        ),
-    }
-)
-
-#: ``[ensemble]``, in the order of its messages.
-ENSEMBLE: Mapping[str, Key] = MappingProxyType(
-    {
-        "test": key(
-            _exactly(("tension",), "'tension'"),
-            "tension",
-            "the test: tension (direct tension; bend is not implemented yet)",
-            file_only=True,
-        ),
-        "sizes": key(
-            _in_case, ("1A",), "paper specimen names 1A-1D, 2A, 2B, 3A, each once", file_only=True
-        ),
-        "root_seed": key(
-            _seed_number, 0, "the SeedSequence every packing is spawned from", file_only=True
-        ),
-        "seeds": key(
-            _in_case,
-            None,
-            "seed indices: '0-99', '0 1 2', '0-9,20-29' or a list of integers",
-            unset="given to run_ensemble (--seeds)",
-            flag=Flag(
-                "--seeds",
-                "seed indices: 0-99, 0 1 2 or 0-9,20-29 (default: seeds in the case)",
-                nargs="+",
-                metavar="SEEDS",
-            ),
-        ),
-        "seeding": key(
-            _exactly(("spawn", "direct"), "'spawn' or 'direct'"),
-            "spawn",
-            "spawn (children of root_seed) or direct (default_rng(seed), as partfrac tension)",
-            file_only=True,
-        ),
-        "props": key(
-            _in_case,
-            ({},),
-            "property sets: tables of the keys of PROPS ({} is the paper's material)",
-            file_only=True,
-        ),
-        "d_a": key(
-            _positive("a positive number in mm"),
-            MAX_AGGREGATE,
-            "maximum aggregate size d_a of the law's X = d/d_a, mm",
-            file_only=True,
-        ),
-        "f_u": key(
-            _positive("a positive number in MPa"),
-            None,
-            "reference strength f_u of the law, MPa",
-            unset="each property set's f_t",
-            file_only=True,
-        ),
-        "figures": key(
-            boolean,
-            False,
-            "also draw curve.png and cracks.png of every realisation",
-            flag=Flag(
-                "--figures",
-                "also draw curve.png and cracks.png of every realisation (about 0.3 s each)",
-                action="store_true",
-            ),
-        ),
-        "control": key(_in_case, {}, "the table [ensemble.control] (CONTROL)", file_only=True),
-        "bootstrap": key(
-            _in_case, {}, "the table [ensemble.bootstrap] (BOOTSTRAP)", file_only=True
-        ),
-    }
-)
-
-#: The tables of a case file, by their dotted names (``ensemble.props`` is a list of
-#: :data:`PROPS` tables).
-CASE_SCHEMA: Mapping[str, Mapping[str, Key]] = MappingProxyType(
-    {
-        "ensemble": ENSEMBLE,
-        "ensemble.control": CONTROL,
-        "ensemble.bootstrap": BOOTSTRAP,
-        "ensemble.props": PROPS,
-    }
-)
-
-#: Keys of a property set (keywords of :func:`partfrac.specimens.direct_tension`).
-PROPS_KEYS: tuple[str, ...] = tuple(PROPS)
-#: Keys of ``[ensemble.control]`` (keywords of :func:`partfrac.run`).
-CONTROL_KEYS: tuple[str, ...] = tuple(CONTROL)
-_NOT_YET = {"bend": "notched three-point bend"}
 
 
 # ---------------------------------------------------------------------------- the case
@@ -380,7 +133,24 @@ def _check_control(given: Any, source: str | None) -> dict[str, Any]:
     return control
 
 
-@dataclass(frozen=True)
+def _renamed(table: Any, source: str | None) -> Any:
+    """``table`` (``[ensemble]``) with its keys of former names (:data:`RENAMED`) renamed,
+    each with a warning; both names of one key are refused."""
+    if not isinstance(table, Mapping) or not set(table) & set(RENAMED):
+        return table
+    out = dict(table)
+    for old, new in RENAMED.items():
+        if old in out:
+            if new in out:
+                raise EnsembleCaseError(
+                    f"ensemble.{old}", f"ensemble.{new} alone (its new name)", out[old], source
+                )
+            warn_renamed(f"ensemble.{old}", f"ensemble.{new}", where=source, stacklevel=4)
+            out[new] = out.pop(old)
+    return out
+
+
+@dataclass(frozen=True, init=False)
 class EnsembleCase:
     """What an ensemble runs: sizes × property sets × seeds of one test, and how it is fitted.
 
@@ -397,7 +167,7 @@ class EnsembleCase:
         ``gamma``, ``thickness`` mm, ``grip_width`` mm); ``({},)`` means the paper's material.
     root_seed
         Non-negative integer: the :class:`numpy.random.SeedSequence` every packing is
-        spawned from.
+        spawned from with ``seed_mode = "spawn"``.
     control
         Keywords of :func:`partfrac.run` (``stop_fraction``, ``max_displacement`` mm,
         ``max_step`` mm, ``tol``, ``allow_snapback``, ``max_steps``), defaults filled in.
@@ -405,9 +175,12 @@ class EnsembleCase:
         ``"tension"`` (direct tension; ``"bend"`` is not implemented yet).
     seeds
         Default seed indices (None: they must be given to :func:`run_ensemble`).
-    seeding
-        ``"spawn"`` (children of ``root_seed``, see the module doc) or ``"direct"``
-        (``default_rng(seed)``, the packings of ``partfrac tension --seed``).
+    seed_mode
+        ``"direct"`` (the default: realisation seed N packs with ``default_rng(N)``, the
+        packing of ``partfrac tension --seed N``) or ``"spawn"`` (children of
+        ``root_seed``, see :class:`~partfrac.config.seeds.Realisation`). The keyword
+        ``seeding``, its former name, is still accepted, with a
+        :class:`~partfrac.config.values.ConfigDeprecationWarning`.
     d_a
         Maximum aggregate size of the size effect law's X = d/d_a, mm.
     f_u
@@ -430,7 +203,7 @@ class EnsembleCase:
     control: Mapping[str, Any] = field(default_factory=dict)
     test: str = "tension"
     seeds: tuple[int, ...] | None = None
-    seeding: str = "spawn"
+    seed_mode: str = "direct"
     d_a: float = MAX_AGGREGATE
     f_u: float | None = None
     figures: bool = False
@@ -438,14 +211,48 @@ class EnsembleCase:
     bootstrap_seed: int | None = None
     source: str | None = None
 
-    def __post_init__(self) -> None:
+    def __init__(
+        self,
+        sizes: tuple[str, ...] = ("1A",),
+        props: tuple[Mapping[str, Any], ...] = ({},),
+        root_seed: int = 0,
+        control: Mapping[str, Any] | None = None,
+        test: str = "tension",
+        seeds: tuple[int, ...] | None = None,
+        seed_mode: str = "direct",
+        d_a: float = MAX_AGGREGATE,
+        f_u: float | None = None,
+        figures: bool = False,
+        n_resamples: int = 1000,
+        bootstrap_seed: int | None = None,
+        source: str | None = None,
+        *,
+        seeding: str | None = None,
+    ) -> None:
+        if seeding is not None:
+            warn_renamed("EnsembleCase(seeding=...)", "seed_mode")
+            seed_mode = seeding
+        control = {} if control is None else control
+        given: tuple[Any, ...] = (sizes, props, root_seed, control, test, seeds, seed_mode)
+        given += (d_a, f_u, figures, n_resamples, bootstrap_seed, source)
+        for name, value in zip(self.__dataclass_fields__, given, strict=True):
+            object.__setattr__(self, name, value)
+        self._check()
+
+    @property
+    def seeding(self) -> str:
+        """The former name of :attr:`seed_mode` (deprecated)."""
+        warn_renamed("EnsembleCase.seeding", "seed_mode")
+        return self.seed_mode
+
+    def _check(self) -> None:
         src = self.source
         try:
             ENSEMBLE["test"].parse(self.test)
         except BadValue as bad:
             note = ""
-            if isinstance(self.test, str) and self.test in _NOT_YET:
-                note = f"{_NOT_YET[self.test]} tests are not implemented yet"
+            if isinstance(self.test, str) and self.test in NOT_YET:
+                note = f"{NOT_YET[self.test]} tests are not implemented yet"
             raise EnsembleCaseError("ensemble.test", bad.expected, self.test, src, note) from None
         sizes = self.sizes
         if isinstance(sizes, str) or not isinstance(sizes, Sequence) or not sizes:
@@ -481,7 +288,7 @@ class EnsembleCase:
             object.__setattr__(
                 self, "seeds", parse_seeds(self.seeds, key="ensemble.seeds", source=src)
             )
-        parsed(ENSEMBLE["seeding"], "ensemble.seeding", self.seeding, src)
+        parsed(ENSEMBLE["seed_mode"], "ensemble.seed_mode", self.seed_mode, src)
         object.__setattr__(self, "d_a", parsed(ENSEMBLE["d_a"], "ensemble.d_a", self.d_a, src))
         if self.f_u is not None:
             object.__setattr__(self, "f_u", parsed(ENSEMBLE["f_u"], "ensemble.f_u", self.f_u, src))
@@ -501,13 +308,13 @@ class EnsembleCase:
             raise EnsembleCaseError(
                 extra[0], "only the [ensemble] table", Said(f"[{extra[0]}]"), source
             )
-        table = _table(data["ensemble"], "ensemble", "a table", ENSEMBLE, source)
+        table = _table(_renamed(data["ensemble"], source), "ensemble", "a table", ENSEMBLE, source)
         boot = _table(
             table.get("bootstrap", {}), "ensemble.bootstrap", "a table", BOOTSTRAP, source
         )
         kwargs: dict[str, Any] = {
             k: table[k]
-            for k in ("test", "sizes", "root_seed", "seeds", "seeding", "d_a", "f_u", "figures")
+            for k in ("test", "sizes", "root_seed", "seeds", "seed_mode", "d_a", "f_u", "figures")
             if k in table
         }
         if "props" in table:
@@ -530,6 +337,7 @@ class EnsembleCase:
         out["control"] = dict(self.control)
         out["sizes"] = list(self.sizes)
         out["seeds"] = None if self.seeds is None else list(self.seeds)
+        out["seeding"] = self.seed_mode  # its former name, for the readers of summary.json
         return out
 
 

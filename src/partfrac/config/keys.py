@@ -2,11 +2,17 @@
 
 Every key of a run file (:data:`partfrac.config.SCHEMA`) is declared once, by :func:`key`:
 its parser (:mod:`partfrac.config.values`), its default, its meaning and unit, and either its
-:class:`Flag` (``--Gf`` sets ``material.G_f``) or ``file_only=True`` (set in a run file only,
+:class:`Flag` (``--g-f`` sets ``material.G_f``) or ``file_only=True`` (set in a run file only,
 such as ``output.history``). The ``partfrac`` parser (:mod:`partfrac.cli.parser`) generates
 each command's arguments from these flags, so that a flag and its key cannot disagree; a
 flag's help text, default or choices may differ between commands (:class:`FlagVariant`),
 never its name or its key.
+
+A flag is named after its key: the key's last part in lower case, underscores as hyphens
+(``G_f``: ``--g-f``, ``checkpoint_every``: ``--checkpoint-every``), but for ``--out``
+(``output.dir``), ``--specimen`` (``specimen.name``) and ``--no-vtk`` (``output.vtk``,
+inverted). A flag's former names (``aliases``: ``--Gf``) are still accepted for one release,
+each with a :class:`~partfrac.config.values.ConfigDeprecationWarning` naming the new one.
 
 The functions ending in ``_text`` read a flag's text (ASCII digits only: ``float`` would also
 take ``'١٢'`` and ``'1_0'``); the range of the value is checked with the run configuration.
@@ -114,10 +120,12 @@ class FlagVariant:
 
 @dataclass(frozen=True)
 class FlagUse:
-    """A flag as one command declares it: the keyword arguments of ``add_argument``."""
+    """A flag as one command declares it: the keyword arguments of ``add_argument``, and
+    its former names."""
 
     name: str
     kwargs: Mapping[str, Any]
+    aliases: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -127,7 +135,8 @@ class Flag:
     Attributes
     ----------
     name
-        The flag as typed (``--Gf``): a contract, never renamed.
+        The flag as typed (``--g-f``): the key's last part in lower case, underscores as
+        hyphens (see the module doc).
     help
         Its help text (commands may show another, see ``variants``).
     type
@@ -144,6 +153,9 @@ class Flag:
         None leaves the key's default to the configuration).
     variants
         By command name: the help, default or choices shown by that command.
+    aliases
+        Former names of the flag (``--Gf``), still accepted with a deprecation warning and
+        hidden from the help; only for a flag that stores a value (no ``action``).
     """
 
     name: str
@@ -157,11 +169,16 @@ class Flag:
     as_value: Callable[[Any], Any] | None = None
     default: Any = UNSET
     variants: Mapping[str, FlagVariant] = field(default_factory=dict)
+    aliases: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.aliases and self.action is not None:
+            raise ValueError(f"{self.name}: only a flag that stores a value takes aliases")
 
     @property
     def dest(self) -> str:
         """The attribute of the parsed arguments that holds the flag (``--grip-width``:
-        ``grip_width``)."""
+        ``grip_width``; its aliases fill the same)."""
         return self.name.lstrip("-").replace("-", "_")
 
     def use(self, command: str, default: Any) -> FlagUse:
@@ -183,7 +200,7 @@ class Flag:
         if self.metavar is not None:
             kwargs["metavar"] = self.metavar
         kwargs["help"] = self.help if variant.help is UNSET else variant.help
-        return FlagUse(self.name, MappingProxyType(kwargs))
+        return FlagUse(self.name, MappingProxyType(kwargs), self.aliases)
 
     def value(self, parsed: Any) -> Any:
         """The key's value given the flag's parsed value (None: unset)."""

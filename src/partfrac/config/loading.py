@@ -20,7 +20,7 @@ from partfrac.config.run_config import RunConfig, frozen_values, shown
 from partfrac.config.schema import COMMANDS, MAX_BYTES, SCHEMA, used_keys
 from partfrac.config.values import BEAM_PROPERTY_SETS, BadValue, ConfigError
 from partfrac.paper import AGGREGATE_TO_MATRIX, PAPER_DEPTHS, SIZE_EFFECT_SPECIMENS
-from partfrac.validation import MAGNITUDE_TEXT, carried, duplicates
+from partfrac.validation import MAGNITUDE_TEXT, carried
 
 __all__ = ["config_from_dict", "load_config", "loads_config"]
 
@@ -123,7 +123,8 @@ def config_from_dict(
             try:
                 parsed[key] = spec.parse(raw)
             except BadValue as bad:
-                raise fail(f"{section}.{key}", bad.expected, raw) from None
+                got = raw if bad.part is None else bad.part
+                raise fail(f"{section}.{key}", bad.expected, got, bad.hint) from None
         values[section] = parsed
     for section in data:
         if section not in used and data[section] not in (None, {}):
@@ -260,14 +261,6 @@ def _test_defaults(
                 raise fail("size_effect.sizes", f"{what} for test = {se['test']!r}", wrong[0])
             if len(set(se["sizes"])) != len(se["sizes"]):
                 raise fail("size_effect.sizes", "each size once", list(se["sizes"]))
-        repeated = duplicates(se["seeds"])
-        if repeated:  # a realisation counted twice would weigh double in the fit
-            raise fail(
-                "size_effect.seeds",
-                "each seed once (a repeated seed repeats the same realisation)",
-                list(se["seeds"]),
-                f"repeated: {', '.join(map(str, repeated))}",
-            )
         if (se["g"] is None) != (se["g_prime"] is None):
             missing = "g_prime" if se["g_prime"] is None else "g"
             raise fail(f"size_effect.{missing}", "g and g_prime together", None)

@@ -15,7 +15,7 @@ from types import MappingProxyType
 from typing import Any
 
 from partfrac.config.schema import SCHEMA
-from partfrac.config.values import BadValue, ConfigError
+from partfrac.config.values import BadValue, ConfigError, Said
 
 __all__ = ["RunConfig", "frozen_values", "shown", "toml_value"]
 
@@ -121,7 +121,10 @@ def toml_value(value: Any) -> str:
 
 
 def shown(value: Any) -> str:
-    """``value`` as written in TOML where it can be (``true``, ``"x"``, ``[1, 2]``)."""
+    """``value`` as written in TOML where it can be (``true``, ``"x"``, ``[1, 2]``); a
+    :class:`~partfrac.config.values.Said` as it is."""
+    if isinstance(value, Said):
+        return str(value)
     try:
         text = toml_value(value)
     except (TypeError, RecursionError):

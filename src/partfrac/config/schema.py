@@ -146,12 +146,12 @@ def _flags_by_name() -> dict[str, str]:
 
 
 #: Key names (the last part of a dotted key) and the message names above, with the flag
-#: that sets them: ``G_f`` -> ``--Gf``; a name means the same flag in every section.
+#: that sets them: ``G_f`` -> ``--g-f``; a name means the same flag in every section.
 FLAG_OF: Mapping[str, str] = MappingProxyType(_flags_by_name())
 
 
 def flag_of(key: str) -> str:
-    """The flag of a run-file key or a message name (``material.G_f`` -> ``--Gf``); the key
+    """The flag of a run-file key or a message name (``material.G_f`` -> ``--g-f``); the key
     itself if no flag sets it."""
     if key in FLAG_OF:
         return FLAG_OF[key]

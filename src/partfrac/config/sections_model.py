@@ -21,9 +21,10 @@ MATERIAL: dict[str, Key] = {
         G_F,
         "fracture energy of the matrix layer G_f, N/mm",
         flag=Flag(
-            "--Gf",
+            "--g-f",
             f"fracture energy of the matrix layer G_f, N/mm (default {G_F} = 24 N/m)",
             type=real_text,
+            aliases=("--Gf",),
             variants={
                 "bend": FlagVariant(
                     help="fracture energy of the matrix layer G_f, N/mm (default: from --props)",
@@ -38,9 +39,10 @@ MATERIAL: dict[str, Key] = {
         F_T,
         "tensile strength of the matrix f_t, MPa",
         flag=Flag(
-            "--ft",
+            "--f-t",
             f"tensile strength of the matrix f_t, MPa (default {F_T:g})",
             type=real_text,
+            aliases=("--ft",),
             variants={
                 "bend": FlagVariant(
                     help="tensile strength of the matrix f_t, MPa (default: from --props)",
@@ -55,9 +57,10 @@ MATERIAL: dict[str, Key] = {
         E_M,
         "Young's modulus of the matrix E_m, MPa",
         flag=Flag(
-            "--Em",
+            "--e-m",
             f"Young's modulus of the matrix E_m, MPa (default {E_M:g})",
             type=real_text,
+            aliases=("--Em",),
             variants={
                 "bend": FlagVariant(
                     help="Young's modulus of the matrix E_m, MPa (30000)", default=None
@@ -71,9 +74,10 @@ MATERIAL: dict[str, Key] = {
         "Young's modulus of the particles E_a, MPa",
         unset="6 E_m",
         flag=Flag(
-            "--Ea",
+            "--e-a",
             "Young's modulus of the particles E_a, MPa (default 6 E_m)",
             type=real_text,
+            aliases=("--Ea",),
         ),
     ),
     "unloading": key(

@@ -79,7 +79,7 @@ BEAM: dict[str, Key] = {
         flag=Flag(
             "--props",
             "the paper's matrix property set: 1 (G_f = 0.024 N/mm, f_t = 3 MPa), 2 (0.024, "
-            "1.5), 3 (0.24, 3); --Gf/--ft override it (default 1)",
+            "1.5), 3 (0.24, 3); --g-f/--f-t override it (default 1)",
             type=ascii_int_argument,
             choices=(1, 2, 3),
         ),

@@ -17,8 +17,8 @@ from partfrac.config.keys import (
     key,
     positive_text,
     real_text,
-    seed_text,
 )
+from partfrac.config.seeds import seed_items
 from partfrac.config.values import (
     boolean,
     choice,
@@ -30,12 +30,11 @@ from partfrac.config.values import (
     positive_mm,
     props_set,
     ratio,
-    seed_value,
     size_value,
 )
 from partfrac.paper import G_FACTOR, G_PRIME_FACTOR, NOTCH_RATIO, SPAN_TO_DEPTH
 from partfrac.plots.figures import FIGURE_FORMATS
-from partfrac.validation import SEED_EXPECTED, ascii_int_argument
+from partfrac.validation import ascii_int_argument
 
 __all__ = ["OUTPUT", "PAPER", "SIZE_EFFECT"]
 
@@ -136,16 +135,17 @@ SIZE_EFFECT: dict[str, Key] = {
         ),
     ),
     "seeds": key(
-        listed(seed_value, f"a non-empty list of seeds, each {SEED_EXPECTED}"),
+        seed_items,
         (0, 1, 2, 3),
-        "packing seeds",
+        'packing seeds, each size run with each: [0, 1, 2], "0-9" or "0-9,20-29"',
         flag=Flag(
             "--seeds",
-            "packing seeds, each size run with each (default 0 1 2 3)",
-            type=seed_text,
+            "packing seeds, each size run with each: 0 1 2, 0-9, 0-9,20-29 or 0-9 20-29 "
+            "(ranges include both ends; default 0 1 2 3)",
             nargs="+",
-            metavar="N",
+            metavar="SEEDS",
             default=None,
+            as_value=" ".join,
         ),
     ),
     "table": key(
@@ -176,7 +176,7 @@ SIZE_EFFECT: dict[str, Key] = {
         "reference strength f_u of the law, MPa",
         unset="material.f_t",
         flag=Flag(
-            "--f-u", "reference strength f_u of the law, MPa (default --ft, 3)", type=real_text
+            "--f-u", "reference strength f_u of the law, MPa (default --f-t, 3)", type=real_text
         ),
     ),
     "props": key(
@@ -186,7 +186,7 @@ SIZE_EFFECT: dict[str, Key] = {
         "material.f_t default to it",
         flag=Flag(
             "--props",
-            "the paper's matrix property set 1, 2 or 3 (default 1); --Gf/--ft override it",
+            "the paper's matrix property set 1, 2 or 3 (default 1); --g-f/--f-t override it",
             type=ascii_int_argument,
             choices=(1, 2, 3),
             default=None,
@@ -245,10 +245,11 @@ SIZE_EFFECT: dict[str, Key] = {
         unset="measured by the paper's elastic regression on specimen 3A (seed 0) "
         "with the same E_m, E_a, beta, gamma",
         flag=Flag(
-            "--E",
+            "--e",
             "macroscopic Young's modulus E of Eq. 11, MPa (default: measured by the paper's "
             "elastic regression on specimen 3A, seed 0, with the same E_m, E_a)",
             type=positive_text,
+            aliases=("--E",),
         ),
     ),
 }

@@ -1,8 +1,17 @@
-"""The seeds of an ensemble: seed lists (``"0-99"``, ``"0-9,20-29"``) and the realisations.
+"""Seed lists and the realisations of an ensemble.
 
-:func:`parse_seeds` reads seed indices; :func:`realisations` lists the (size, property set,
-seed) of a case, each with the :class:`numpy.random.SeedSequence` of its packing spawned from
-the case's ``root_seed`` and its index (or ``default_rng(seed)`` with ``seeding = "direct"``).
+One syntax for every list of seeds, on the command line (``--seeds``), in a run file
+(``size_effect.seeds``) and in an ensemble case (``ensemble.seeds``): seeds (``0 1 2``),
+ranges that include both ends (``0-9``), or both, separated by white space or commas
+(``0-9,20-29``, ``0-9 20-29``), or a list of integers and such strings. :func:`seed_items`
+reads one in the order written, :func:`read_seeds` and :func:`parse_seeds` (sorted) name
+the argument in their errors.
+
+:func:`realisations` lists the (size, property set, seed) of a case. By default
+(``seed_mode = "direct"``) realisation seed N packs with ``default_rng(N)``, the packing of
+``partfrac tension --seed N``; with ``seed_mode = "spawn"`` with the
+:class:`numpy.random.SeedSequence` spawned from the case's ``root_seed`` and the realisation's
+index.
 """
 
 from __future__ import annotations
@@ -14,9 +23,21 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from partfrac.config.values import EnsembleCaseError, Said
+from partfrac.config.values import BadValue, EnsembleCaseError, Said, warn_renamed
+from partfrac.validation import SEED_EXPECTED, duplicates, is_seed
 
-__all__ = ["MAX_SEEDS", "Realisation", "SeededCase", "parse_seeds", "realisations", "seeds_of"]
+__all__ = [
+    "MAX_SEEDS",
+    "SEEDS_EXPECTED",
+    "SEED_MODES",
+    "Realisation",
+    "SeededCase",
+    "parse_seeds",
+    "read_seeds",
+    "realisations",
+    "seed_items",
+    "seeds_of",
+]
 
 
 class SeededCase(Protocol):
@@ -30,7 +51,7 @@ class SeededCase(Protocol):
     @property
     def root_seed(self) -> int: ...
     @property
-    def seeding(self) -> str: ...
+    def seed_mode(self) -> str: ...
     @property
     def seeds(self) -> tuple[int, ...] | None: ...
     @property
@@ -39,13 +60,19 @@ class SeededCase(Protocol):
 
 #: Most seeds of one list.
 MAX_SEEDS = 1_000_000
-
+#: How a message names a seed list.
+SEEDS_EXPECTED = "seeds like '0 1 2', '0-9' or '0-9,20-29'"
+#: How the realisations of an ensemble are seeded: ``direct`` (``default_rng(seed)``, the
+#: packings of ``partfrac tension --seed``; the default) or ``spawn`` (children of the case's
+#: ``root_seed``).
+SEED_MODES = ("direct", "spawn")
 
 _SEED_TOKEN = re.compile(r"([0-9]+)(?:-([0-9]+))?", re.ASCII)
 #: What separates the tokens of a seed list: ASCII white space (one comma may also stand
 #: between two tokens, with white space around it).
 _SEED_SPACE = re.compile(r"[ \t\r\n]+", re.ASCII)
 _SEED_COMMA = re.compile(r"[ \t\r\n]*,[ \t\r\n]*", re.ASCII)
+_EACH = f"each seed {SEED_EXPECTED}"
 
 
 def _seed_tokens(text: str) -> list[str]:
@@ -59,72 +86,100 @@ def _seed_tokens(text: str) -> list[str]:
     return out
 
 
-def parse_seeds(
-    seeds: str | Iterable[int | str], *, key: str = "seeds", source: str | None = None
-) -> tuple[int, ...]:
-    """Seed indices from ``"0-99"``, ``"0 1 2"``, ``"0-9,20-29"`` or a list of integers.
+def _bad(hint: str, part: Any = None) -> BadValue:
+    return BadValue(SEEDS_EXPECTED, hint, None if part is None else Said(part))
 
-    Ranges include both ends; every seed is an integer in ``[0, 2**64)`` written in ASCII
-    digits (:data:`partfrac.validation.SEED_BOUND`). Returns the indices sorted ascending.
+
+def seed_items(value: Any) -> tuple[int, ...]:
+    """The seeds of a seed list, in the order written (a range from its start to its end).
+
+    ``value`` is a string (``"0-9,20-29"``, ``"0 1 2"``), an integer, or a list of integers
+    and such strings. Every seed is an integer in ``[0, 2**64)`` written in ASCII digits
+    (:data:`partfrac.validation.SEED_BOUND`).
 
     Raises
     ------
-    EnsembleCaseError
-        Naming the token at fault: not a seed or a range of seeds (an empty token between
-        two commas, a sign, a digit of another script, a seed of 2**64 or more), a range
-        that runs backwards, a seed given twice, none at all, or more than 1,000,000.
+    BadValue
+        Expecting :data:`SEEDS_EXPECTED`, with a hint and the part at fault: not a seed or a
+        range of seeds (an empty token between two commas, a sign, a digit of another
+        script, a seed of 2**64 or more), a range that runs backwards, a seed given twice,
+        none at all, or more than 1,000,000.
     """
-    from partfrac.validation import SEED_EXPECTED, duplicates, is_seed
-
-    def bad(expected: str, got: Any) -> EnsembleCaseError:
-        return EnsembleCaseError(key, expected, got, source)
-
-    if isinstance(seeds, str):
-        tokens: list[Any] = _seed_tokens(seeds)
-    elif isinstance(seeds, Iterable):
+    if isinstance(value, str):
+        tokens: list[Any] = _seed_tokens(value)
+    elif isinstance(value, Iterable) and not isinstance(value, bytes | Mapping):
         tokens = []
-        for item in seeds:
-            if isinstance(item, str):
-                tokens.extend(_seed_tokens(item))
-            else:
-                tokens.append(item)
+        for item in value:
+            tokens.extend(_seed_tokens(item) if isinstance(item, str) else [item])
+    elif is_seed(value):
+        tokens = [value]
     else:
-        raise bad("seed indices such as '0-99', '0 1 2' or '0-9,20-29'", seeds)
+        raise _bad("a string or a list of seeds")
     out: list[int] = []
     for t in tokens:
-        if isinstance(t, bool) or not isinstance(t, int | str | np.integer):
-            raise bad(SEED_EXPECTED, t)
-        if isinstance(t, int | np.integer):
+        if not isinstance(t, str):
             if not is_seed(t):
-                raise bad(SEED_EXPECTED, int(t))
+                raise _bad(_EACH, repr(t) if isinstance(t, bool | float) else repr(int(t)))
             out.append(int(t))
             continue
         m = _SEED_TOKEN.fullmatch(t)
         if m is None:
-            what = "an empty seed between commas" if t == "" else t
-            raise bad(
-                f"{SEED_EXPECTED} in ASCII digits or a range such as 0-99 (both ends included)",
-                Said(what) if t == "" else what,
-            )
+            if t == "":
+                raise _bad("no empty seed", "an empty seed between commas")
+            raise _bad("a seed is ASCII digits 0-9, a range two seeds joined by '-'", repr(t))
         lo = int(m.group(1))
         hi = lo if m.group(2) is None else int(m.group(2))
         if not is_seed(hi):
-            raise bad(f"each seed {SEED_EXPECTED}", t)
+            raise _bad(_EACH, repr(t))
         if hi < lo:
-            raise bad("a range whose end is not below its start", t)
+            raise _bad(f"a range runs upwards, as '{hi}-{lo}'", repr(t))
         if hi - lo + len(out) >= MAX_SEEDS:
-            raise bad(f"at most {MAX_SEEDS} seeds", t)
+            raise _bad(f"at most {MAX_SEEDS} seeds", repr(t))
         out.extend(range(lo, hi + 1))
+    whole = repr(value) if isinstance(value, str) else None  # else shown as the caller shows it
     if not out:
-        raise bad("at least one seed index", seeds)
+        raise _bad("at least one seed", whole)
     repeated = duplicates(out)
     if repeated:
-        raise bad("each seed once", Said(f"{sorted(repeated)[:10]} repeated"))
-    return tuple(sorted(out))
+        shown = ", ".join(map(str, repeated[:10])) + (", ..." if len(repeated) > 10 else "")
+        once = "each seed once (a repeated seed repeats the same realisation)"
+        raise _bad(f"{once}; repeated: {shown}", whole)
+    return tuple(out)
+
+
+def read_seeds(seeds: Any, *, key: str = "seeds", source: str | None = None) -> tuple[int, ...]:
+    """:func:`seed_items` of ``seeds``, in the order written; errors name ``key`` (and the
+    file ``source``).
+
+    Raises
+    ------
+    EnsembleCaseError
+        ``key: expected seeds like '0 1 2', '0-9' or '0-9,20-29', got '3-1' (a range runs
+        upwards, as '1-3')``.
+    """
+    try:
+        return seed_items(seeds)
+    except BadValue as bad:
+        got = seeds if bad.part is None else bad.part
+        raise EnsembleCaseError(key, bad.expected, got, source, bad.hint) from None
+
+
+def parse_seeds(
+    seeds: str | Iterable[int | str], *, key: str = "seeds", source: str | None = None
+) -> tuple[int, ...]:
+    """Seed indices from ``"0-99"``, ``"0 1 2"``, ``"0-9,20-29"`` or a list of integers
+    (:func:`read_seeds`), sorted ascending.
+
+    Raises
+    ------
+    EnsembleCaseError
+        Naming ``key``, the expected form and the part of ``seeds`` at fault.
+    """
+    return tuple(sorted(read_seeds(seeds, key=key, source=source)))
 
 
 # ---------------------------------------------------------------------------- realisations
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Realisation:
     """One (size, property set, seed index) of an ensemble.
 
@@ -136,8 +191,9 @@ class Realisation:
         Its folder name, ``<size>_p<props_index>_seed<seed>``.
     size, props_index, seed
         Paper specimen name, index into :attr:`EnsembleCase.props`, seed index.
-    root_seed, seeding
-        As :class:`EnsembleCase`.
+    root_seed, seed_mode
+        As :class:`EnsembleCase` (``seeding``, the former name of ``seed_mode``, is still
+        accepted and read, with a :class:`~partfrac.config.values.ConfigDeprecationWarning`).
     """
 
     index: int
@@ -146,20 +202,47 @@ class Realisation:
     props_index: int
     seed: int
     root_seed: int
-    seeding: str = "spawn"
+    seed_mode: str = "direct"
+
+    def __init__(
+        self,
+        index: int,
+        name: str,
+        size: str,
+        props_index: int,
+        seed: int,
+        root_seed: int,
+        seed_mode: str = "direct",
+        *,
+        seeding: str | None = None,
+    ) -> None:
+        if seeding is not None:
+            warn_renamed("Realisation(seeding=...)", "seed_mode")
+            seed_mode = seeding
+        given = (index, name, size, props_index, seed, root_seed, seed_mode)
+        for field_name, value in zip(self.__dataclass_fields__, given, strict=True):
+            object.__setattr__(self, field_name, value)
+
+    @property
+    def seeding(self) -> str:
+        """The former name of :attr:`seed_mode` (deprecated)."""
+        warn_renamed("Realisation.seeding", "seed_mode")
+        return self.seed_mode
 
     @property
     def seed_sequence(self) -> np.random.SeedSequence:
-        """``SeedSequence(root_seed).spawn(index + 1)[index]`` (or ``SeedSequence(seed)``)."""
-        if self.seeding == "direct":
-            return np.random.SeedSequence(self.seed)
-        return np.random.SeedSequence(self.root_seed, spawn_key=(self.index,))
+        """``SeedSequence(seed)`` (``seed_mode = "direct"``), or
+        ``SeedSequence(root_seed).spawn(index + 1)[index]`` (``"spawn"``)."""
+        if self.seed_mode == "spawn":
+            return np.random.SeedSequence(self.root_seed, spawn_key=(self.index,))
+        return np.random.SeedSequence(self.seed)
 
     def rng(self) -> np.random.Generator:
-        """The Generator of this realisation's packing."""
-        if self.seeding == "direct":
-            return np.random.default_rng(self.seed)
-        return np.random.default_rng(self.seed_sequence)
+        """The Generator of this realisation's packing: ``default_rng(seed)``, as
+        ``partfrac tension --seed`` (or ``default_rng(seed_sequence)`` when spawned)."""
+        if self.seed_mode == "spawn":
+            return np.random.default_rng(self.seed_sequence)
+        return np.random.default_rng(self.seed)
 
 
 def realisations(
@@ -179,7 +262,7 @@ def realisations(
             props_index=j,
             seed=s,
             root_seed=case.root_seed,
-            seeding=case.seeding,
+            seed_mode=case.seed_mode,
         )
         for j in range(n_props)
         for i, size in enumerate(case.sizes)
@@ -193,6 +276,6 @@ def seeds_of(case: SeededCase, seeds: str | Iterable[int | str] | None) -> tuple
         return parse_seeds(seeds)
     if case.seeds is None:
         raise EnsembleCaseError(
-            "seeds", "seed indices (--seeds, or seeds = ... in the case)", None, case.source
+            "seeds", f"{SEEDS_EXPECTED} (--seeds, or seeds = ... in the case)", None, case.source
         )
     return case.seeds

@@ -12,6 +12,7 @@ number in mm, got -1``).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -23,6 +24,7 @@ __all__ = [
     "BEAM_PROPERTY_SETS",
     "POS_MM",
     "BadValue",
+    "ConfigDeprecationWarning",
     "ConfigError",
     "EnsembleCaseError",
     "Said",
@@ -43,6 +45,7 @@ __all__ = [
     "ratio",
     "seed_value",
     "size_value",
+    "warn_renamed",
 ]
 
 
@@ -124,11 +127,32 @@ class EnsembleCaseError(PartfracError, ValueError):
 
 class BadValue(Exception):
     """Raised by a key's parser: the value does not fit; carries what was expected (the
-    loader turns it into a :class:`ConfigError` naming the key and the value received)."""
+    loader turns it into a :class:`ConfigError` naming the key and the value received).
 
-    def __init__(self, expected: str) -> None:
+    ``hint`` says more (``repeated: 2``); ``part`` is the part of the value at fault (the
+    range ``'3-1'`` of the seeds ``'0-9,3-1'``), shown instead of the whole value.
+    """
+
+    def __init__(self, expected: str, hint: str = "", part: Any = None) -> None:
         super().__init__(expected)
         self.expected = expected
+        self.hint = hint
+        self.part = part
+
+
+class ConfigDeprecationWarning(DeprecationWarning):
+    """A flag or a key written with its former name: still accepted, and this warning names
+    the new one (``--Gf is deprecated, use --g-f``). The ``partfrac`` command shows it as one
+    line on stderr."""
+
+
+def warn_renamed(old: str, new: str, *, where: str | None = None, stacklevel: int = 3) -> None:
+    """Warn (:class:`ConfigDeprecationWarning`) that ``old`` is now called ``new``; ``where``
+    (a file) is named first."""
+    head = f"{where}: " if where else ""
+    warnings.warn(
+        f"{head}{old} is deprecated, use {new}", ConfigDeprecationWarning, stacklevel=stacklevel
+    )
 
 
 def is_number(value: Any) -> bool:

@@ -1,6 +1,6 @@
 """Bad input found while a configuration is turned into a run, named as the user wrote it.
 
-A configuration from the command line names its keys by their flags (``--Gf``); one from a
+A configuration from the command line names its keys by their flags (``--g-f``); one from a
 run file by its file and dotted key (``case.toml: material.G_f``). :class:`InputError` is
 reported by ``partfrac`` as one line ``partfrac: error: ...`` and exit code 2.
 """

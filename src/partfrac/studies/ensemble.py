@@ -15,7 +15,8 @@ what was given)::
     [ensemble]
     test = "tension"               # direct tension (the only test so far)
     sizes = ["1A", "2A", "3A"]     # paper specimens: size and gradation
-    root_seed = 0                  # the SeedSequence every packing seed is spawned from
+    # seed_mode = "direct"         # seed N packs as partfrac tension --seed N; or "spawn"
+    root_seed = 0                  # spawn: the SeedSequence every packing is spawned from
     props = [{G_f = 0.024, f_t = 3.0}, {G_f = 0.048, f_t = 3.0}]   # N/mm, MPa, ...
     # seeds = "0-99"               # default seed indices (--seeds overrides)
     # d_a = 12.0                   # mm, X = d/d_a of the size effect law
@@ -30,15 +31,16 @@ what was given)::
     # seed = 0                     # default root_seed
 
 Realisations and seeds
-    A realisation is one (size, property set, seed index). Its *realisation index* is
+    A realisation is one (size, property set, seed). Its *realisation index* is
     ``k = seed · n_sizes · n_props + i_size · n_props + i_props`` (seed slowest, so adding
-    seeds never changes the index of the others), and its packing uses
-    ``np.random.default_rng(child)`` with ``child = SeedSequence(root_seed).spawn(k + 1)[k]``
-    (built directly as ``SeedSequence(root_seed, spawn_key=(k,))``, which is the same thing).
-    Every realisation is computed alone from its own child, so the numbers are identical
-    whatever the number of workers or the engine. ``seeding = "direct"`` instead packs with
-    ``np.random.default_rng(seed)``, as ``partfrac tension --seed`` and
-    :func:`partfrac.studies.tension_size_effect` do (the same packings as those).
+    seeds never changes the index of the others). By default (``seed_mode = "direct"``) the
+    realisation of seed N packs with ``np.random.default_rng(N)``: the packing of
+    ``partfrac tension --seed N`` and of :func:`partfrac.studies.tension_size_effect`. With
+    ``seed_mode = "spawn"`` (``--seed-mode spawn``) it packs with
+    ``default_rng(SeedSequence(root_seed).spawn(k + 1)[k])`` (built as
+    ``SeedSequence(root_seed, spawn_key=(k,))``). Every realisation is computed alone from
+    its own seed, so the numbers are identical whatever the number of workers or the engine;
+    ``summary.json`` records the ``seed_mode``.
 
 Engines
     ``workers=1`` runs in this process, one realisation after the other; ``workers=N`` on a
@@ -117,10 +119,10 @@ def _identity(case: EnsembleCase, r: Realisation) -> dict[str, Any]:
     """What makes a realisation's numbers: a rerun skips it only if this is unchanged."""
     from partfrac.io.files import jsonable
 
-    data = {
+    data = {  # "seeding": the record's key keeps the former name of seed_mode
         "test": case.test,
         "size": r.size,
-        "seeding": case.seeding,
+        "seeding": case.seed_mode,
         "root_seed": case.root_seed,
         "seed": r.seed,
         "spawn_key": list(r.seed_sequence.spawn_key),
@@ -573,6 +575,7 @@ def _write_summary(
     data = summary.as_dict()
     data["case"] = case.as_dict()
     data["seeds"] = sorted({r.seed for r in reals})
+    data["seed_mode"] = case.seed_mode
     data["ci_method"] = BOOTSTRAP_METHOD
     data["units"] = {
         **QUANTITIES,

@@ -265,7 +265,7 @@ def run_size_effect(
     """:func:`tension_size_effect` as an ensemble (:func:`partfrac.studies.ensemble.run_ensemble`).
 
     The same runs (every size with every seed, packed with ``default_rng(seed)``: the case's
-    ``seeding = "direct"``), so the same numbers, and the same ``fit.json``,
+    ``seed_mode = "direct"``), so the same numbers, and the same ``fit.json``,
     ``regression.png``, ``size_effect.png`` and ``normalized_curves.png``; the runs are the
     ensemble's realisation folders (``<size>_p0_seed<seed>``), beside the ensemble's own
     ``summary.json``, ``realisations.csv`` and ``ensemble.png`` (with bootstrap intervals);
@@ -294,7 +294,7 @@ def run_size_effect(
         sizes=tuple(sizes),
         props=(props,),
         control=dict(run_kwargs),
-        seeding="direct",
+        seed_mode="direct",
         d_a=d_a,
         f_u=f_u,
     )
