@@ -105,6 +105,8 @@ def seed_items(value: Any) -> tuple[int, ...]:
         script, a seed of 2**64 or more), a range that runs backwards, a seed given twice,
         none at all, or more than 1,000,000.
     """
+    if isinstance(value, list | tuple) and value and all(isinstance(v, str) for v in value):
+        value = " ".join(value)  # the words of a command line: "0-9," "20-29"
     if isinstance(value, str):
         tokens: list[Any] = _seed_tokens(value)
     elif isinstance(value, Iterable) and not isinstance(value, bytes | Mapping):
