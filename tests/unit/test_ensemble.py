@@ -232,7 +232,7 @@ def test_serial_run_writes_everything(serial_1a) -> None:
 
 
 def test_same_numbers_as_a_single_run(serial_1a) -> None:
-    """A realisation is exactly `run(direct_tension(size, seed=default_rng(child)))`."""
+    """A realisation is exactly `run(direct_tension(size, seed=default_rng(seed)))`."""
     r = realisations(CASE_1A, "2")[0]
     result = partfrac.run(partfrac.direct_tension("1A", seed=r.rng()))
     assert serial_1a.column("sigma_N")[2] == result.sigma_N

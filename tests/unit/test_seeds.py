@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from partfrac.cli import main
@@ -64,6 +65,8 @@ def test_a_list_mixes_integers_and_ranges() -> None:
         ("0-2 1", "'0-2 1'", "each seed once"),
         (str(2**64), f"'{2**64}'", "each seed an integer in [0, 2**64)"),
         ([1, True], "True", "each seed an integer in [0, 2**64)"),
+        ([1, None], "None", "each seed an integer in [0, 2**64)"),
+        ([np.int64(-1)], "-1", "each seed an integer in [0, 2**64)"),
         ({"a": 1}, None, "a string or a list of seeds"),
     ],
 )

@@ -121,7 +121,8 @@ def seed_items(value: Any) -> tuple[int, ...]:
     for t in tokens:
         if not isinstance(t, str):
             if not is_seed(t):
-                raise _bad(_EACH, repr(t) if isinstance(t, bool | float) else repr(int(t)))
+                integral = isinstance(t, int | np.integer) and not isinstance(t, bool)
+                raise _bad(_EACH, repr(int(t)) if integral else repr(t))
             out.append(int(t))
             continue
         m = _SEED_TOKEN.fullmatch(t)
