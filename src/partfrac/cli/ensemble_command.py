@@ -83,7 +83,6 @@ def _report_text(s: EnsembleSummary) -> str:
 
 _FLAGS = {
     "seeds": "--seeds",
-    "ensemble.seed_mode": "--seed-mode",
     "workers": "--workers",
     "scheduler": "--scheduler",
     "retries": "--retries",
