@@ -61,6 +61,7 @@ from partfrac.solvers.live_factor import LiveFactor as PackageFactor  # noqa: E4
 from partfrac.solvers.potential_step import minimise_step  # noqa: E402
 from partfrac.solvers.step_law import StepLaw as PackageStepLaw  # noqa: E402
 
+PROGRESS = False  # a line every ten steps
 UPDATE_EVERY = 1  # "always": bring the factor to the iterate's slopes every this many iterations
 INDEFINITE = "open"  # where the tangent is not positive definite: "open" or "flip"
 
@@ -333,6 +334,13 @@ def run(
         st.its_per_step.append(its)
         st.rank_per_step.append(M.rank + M.n_refactor * M.max_rank - rank0)
         st.u.append(lam), st.P.append(P_new), st.D.append(D_n)
+        if PROGRESS and st.steps % 10 == 0:
+            print(
+                f"    step {st.steps}: u {lam:.5g} mm, P {P_new:.5g} N, {its} iterations, "
+                f"{time.perf_counter() - t0:.0f} s, RSS "
+                f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB",
+                flush=True,
+            )
         if P_new > peak:
             peak = P_new
         elif P_new < 0.999 * peak:
@@ -353,6 +361,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", nargs="+", default=["1A"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--dim", type=int, choices=(2, 3), default=3, help="2: the 2D specimens")
     ap.add_argument("--steps-per-crack", type=float, nargs="+", default=[20.0])
     ap.add_argument("--du-fraction", type=float, default=None)
     ap.add_argument("--du-post", type=float, default=None)
@@ -363,21 +372,26 @@ def main() -> None:
         "--indefinite", choices=("open", "flip", "new", "always", "package"), default="open"
     )
     ap.add_argument("--update-every", type=int, default=1)
+    ap.add_argument("--progress", action="store_true", help="a line every ten steps")
     ap.add_argument("--exact", action="store_true")
     ap.add_argument("--exact-cache", default=None)
     args = ap.parse_args()
-    global INDEFINITE, UPDATE_EVERY
-    INDEFINITE, UPDATE_EVERY = args.indefinite, args.update_every
+    global INDEFINITE, UPDATE_EVERY, PROGRESS
+    INDEFINITE, UPDATE_EVERY, PROGRESS = args.indefinite, args.update_every, args.progress
     for size in args.sizes:
-        spec = specimen(size, args.seed)
+        if args.dim == 2:
+            spec = partfrac.direct_tension(size, dim=2, seed=args.seed)
+        else:
+            spec = specimen(size, args.seed)
         prob = spec.problem
         print(
-            f"3D {size} seed {args.seed}: {prob.network.n_nodes} particles, "
+            f"{args.dim}D {size} seed {args.seed}: {prob.network.n_nodes} particles, "
             f"{prob.network.n_struts} struts, load {os.getloadavg()[0]:.1f}",
             flush=True,
         )
         ref = None
-        cache = args.exact_cache.format(size=size) if args.exact_cache else None
+        tag = f"{size}_2d_seed{args.seed}" if args.dim == 2 else size
+        cache = args.exact_cache.format(size=tag) if args.exact_cache else None
         if cache and os.path.exists(cache):
             z = np.load(cache)
             ref = (z["u"], z["P"], z["D"])
