@@ -37,7 +37,12 @@ def _tension_1a() -> Specimen:
 CASES = {
     "prism_events_step10.npz": (_prism, {"face_guess": "on"}),
     "tension1a_events_step11.npz": (_tension_1a, {}),
-    "tension1a_steps_step40.npz": (_tension_1a, {"driver": "steps"}),
+    "tension1a_potential_steps_step40.npz": (_tension_1a, {"driver": "steps"}),
+}
+#: Kept checkpoints that this partfrac refuses to continue, and why (the message's start).
+REFUSED = {
+    # the finite-step driver took Newton steps; it now minimises each step's potential
+    "tension1a_steps_step40.npz": (_tension_1a, {"driver": "steps"}, "resume: the checkpoint"),
 }
 
 
@@ -56,7 +61,16 @@ def test_a_kept_checkpoint_resumes_to_the_uninterrupted_curve(name: str, tmp_pat
     assert _curve(resumed, tmp_path / "resumed.csv") == full
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+@pytest.mark.parametrize("name", sorted(REFUSED))
+def test_a_kept_checkpoint_of_another_method_is_refused_with_a_reason(name: str) -> None:
+    make, options, message = REFUSED[name]
+    spec = make()
+    ck = read_checkpoint(DATA / name, spec.problem)
+    with pytest.raises(ValueError, match=f"^{message}"):
+        partfrac.run(spec, resume=ck.state, snapshot_limit=2, **options)
+
+
+@pytest.mark.parametrize("name", sorted(CASES | REFUSED))
 def test_a_kept_checkpoint_is_written_back_to_the_same_entries(name: str, tmp_path: Path) -> None:
     ck = read_checkpoint(DATA / name)
     again = write_checkpoint(tmp_path / "again.npz", ck.state)

@@ -36,10 +36,11 @@ from partfrac.solvers.state import (
     PeakAndStop,
     Records,
     StepControl,
+    StepFactors,
 )
 from partfrac.solvers.working_state import WorkingState
 
-PARTS = (Mechanics, PeakAndStop, Energy, Counts, StepControl, Records)
+PARTS = (Mechanics, PeakAndStop, Energy, Counts, StepControl, StepFactors, Records)
 FLAT = [f.name for f in dataclasses.fields(WorkingState)]
 
 

@@ -129,12 +129,16 @@ def test_the_default_tuning_passed_explicitly_gives_the_same_bits() -> None:
     assert np.array_equal(a.P, b.P) and np.array_equal(a.u, b.u)
 
 
-def test_the_steps_drivers_newton_budget_comes_from_the_options() -> None:
+def test_the_steps_drivers_budgets_come_from_the_options() -> None:
     spec = partfrac.direct_tension("1A", seed=0)
     base = partfrac.run(spec, driver="steps")
-    short = partfrac.run(spec, driver="steps", tuning=Tuning(max_newton=1))
-    assert base.status == "completed"
-    assert short.counters["n_solves"] < base.counters["n_solves"]
+    # a looser tolerance of the minimisations: fewer solves, the residuals up to it
+    loose = partfrac.run(spec, driver="steps", tuning=Tuning(step_tol=1e-2))
+    assert base.status == loose.status == "completed"
+    assert loose.counters["n_solves"] < base.counters["n_solves"]
+    assert float(np.max(base.history.column("residual"))) <= 1e-4
+    assert float(np.max(loose.history.column("residual"))) > 1e-4
+    assert loose.parameters["tuning"]["step_tol"] == 1e-2
 
 
 def test_the_driver_hands_its_tuning_to_every_part() -> None:

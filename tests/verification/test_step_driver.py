@@ -1,18 +1,20 @@
 """The finite-step driver (``driver="steps"``) against the exact event driver.
 
-The step driver ends every step at an equilibrium of the law with backward-Euler history, so
-its residual meets the same tolerance; between step ends it sees chords, so its peak and its
-energy balance carry a discretisation error that must fall as the steps shrink. The event
-driver is the oracle (exact for the piecewise-linear law, balance ≈ 1e-13).
+The step driver ends every step at a minimum of the step's potential (an equilibrium of the
+law with backward-Euler history) to the relative tolerance ``tuning.step_tol``; between step
+ends it sees chords, so its peak and its energy balance carry a discretisation error that must
+fall as the steps shrink. The event driver is the oracle (exact for the piecewise-linear law,
+balance ≈ 1e-13).
 
 Tolerances, from the runs measured when this test was written (2D 1A and 2A, seed 0):
-- peak load at the default step size: 1.7e-4 (1A) and 1.3e-4 (2A) below the exact one (the
-  maximum of a sampled curve is below the true maximum); 1e-3 leaves a factor 6;
-- with steps 16× smaller it fell to 2.8e-5 (1A); the test asks that it at least halves
+- peak load at the default step size: 6.7e-4 (1A) and 1.2e-4 (2A) below the exact one (the
+  maximum of a sampled curve is below the true maximum); 1e-3 leaves a factor 1.5 on 1A;
+- with steps 16× smaller it fell to 2.5e-5 and 1.5e-6; the test asks that it at least halves
   (where the samples fall decides the rest);
-- energy balance at the default size 4.8e-4 / 4.1e-4, then 1.1e-4 / 5.3e-5, then 7.8e-6 /
-  5.0e-6: each 4× refinement must at least halve it (a first-order scheme would give 4×);
-- final dissipated energy within 1e-3 of the exact one (measured ≤ 5.4e-4).
+- energy balance at the default size 5.1e-4 / 4.1e-4, then 4.2e-5 / 6.1e-5, then 2.8e-6 /
+  1.6e-5: each 4× refinement must at least halve it (a first-order scheme would give 4×);
+- final dissipated energy within 1e-2 of the exact one (measured ≤ 3.9e-3; the target of the
+  finite-step driver is 3 %).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import partfrac
 from partfrac.io.checkpoint import CheckpointWriter, problem_fingerprint, read_checkpoint
 from partfrac.solvers.events import EventDriver, SolverOptions
 from partfrac.solvers.steps import StepDriver
+from partfrac.solvers.tuning import Tuning
 from partfrac.specimens import direct_tension
 
 
@@ -50,12 +53,12 @@ def test_step_driver_converges_to_the_event_driver(name: str) -> None:
         if u_first is None:
             u_first = float(hist.column("u")[1])  # the first step ends at the first strength
         # every step end is an equilibrium to the requested tolerance
-        assert float(hist.column("residual").max()) <= 1e-10
+        assert float(hist.column("residual").max()) <= Tuning().step_tol
         peaks.append(abs(res.peak_load - exact.peak_load) / exact.peak_load)
         balances.append(_max_balance(res))
         D = float(hist.column("dissipated_energy")[-1])
         D_exact = float(exact.history.column("dissipated_energy")[-1])
-        assert abs(D - D_exact) <= 1e-3 * D_exact
+        assert abs(D - D_exact) <= 1e-2 * D_exact
         assert hist.column("P")[-1] <= 0.1 * res.peak_load * (1 + 1e-9)  # the stop rule's
     assert peaks[0] <= 1e-3
     assert peaks[2] <= 0.5 * peaks[0]
@@ -151,3 +154,43 @@ def test_step_driver_resumes_from_a_checkpoint_bit_for_bit(tmp_path: Path) -> No
         assert np.array_equal(out.history.column(col), ref.history.column(col)), col
     assert np.array_equal(out.final_u, ref.final_u)
     assert out.status == ref.status
+
+
+def _small_prism() -> partfrac.Specimen:
+    from partfrac.geometry import Box, Gradation, pack_random
+
+    box = Box(np.array([36.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([6.0, 4.0, 3.0], [0.25, 0.1, 0.08], box)
+    return partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        pytest.param(lambda: direct_tension("1A", seed=0), id="2D-1A-seed0"),
+        pytest.param(lambda: direct_tension("1A", seed=1), id="2D-1A-seed1"),
+        pytest.param(lambda: direct_tension("1A", seed=2), id="2D-1A-seed2"),
+        pytest.param(_small_prism, id="3D-prism"),
+    ],
+)
+def test_step_driver_meets_the_accuracy_targets(make: object) -> None:
+    """The finite-step driver's targets against the exact driver: peak load within 1 %, the
+    displacement at the peak within 3 %, the dissipated energy at the stop within 3 %, the
+    curve within 2 % of the peak over the pre-peak branch, and an energy balance error of at
+    most 1e-3 at every step (measured: at most 0.30 %, 1.3 %, 0.2 %, 0.49 % and 5.1e-4 on
+    the 2D cases)."""
+    spec = make()  # type: ignore[operator]
+    exact = partfrac.run(spec)
+    res = partfrac.run(spec, driver="steps")
+    assert res.status == exact.status == "completed"
+    u, P = res.history.column("u"), res.history.column("P")
+    ue, Pe = exact.history.column("u"), exact.history.column("P")
+    i, ie = int(np.argmax(P)), int(np.argmax(Pe))
+    assert abs(P[i] - Pe[ie]) <= 0.01 * Pe[ie]
+    assert abs(u[i] - ue[ie]) <= 0.03 * ue[ie]
+    D = float(res.history.column("dissipated_energy")[-1])
+    D_exact = float(exact.history.column("dissipated_energy")[-1])
+    assert abs(D - D_exact) <= 0.03 * D_exact
+    pre = np.interp(ue[: ie + 1], u[: i + 1], P[: i + 1]) - Pe[: ie + 1]
+    assert float(np.abs(pre).max()) <= 0.02 * Pe[ie]
+    assert _max_balance(res) <= 1e-3

@@ -65,7 +65,7 @@ from partfrac.io.files import atomic_path, check_replaceable, describe_mode, ins
 from partfrac.io.safe_npz import array_digest
 from partfrac.results.history import Snapshot
 from partfrac.solvers.state import DriverState
-from partfrac.solvers.working_state import WorkingState
+from partfrac.solvers.working_state import OPTIONAL_ARRAYS, WorkingState
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -218,6 +218,8 @@ def _state_arrays(
             continue
         value = getattr(flat, f.name)
         if isinstance(value, np.ndarray):
+            if f.name in OPTIONAL_ARRAYS and value.size == 0:
+                continue
             arrays[f"state.{f.name}"] = value
         else:
             scalars[f.name] = _scalar(value)

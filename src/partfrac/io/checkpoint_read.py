@@ -47,7 +47,7 @@ from partfrac.loading.problem import Problem
 from partfrac.results.history import STEP_COLUMNS, History, Snapshot
 from partfrac.solvers.snapshots import SnapshotKeeper
 from partfrac.solvers.state import DriverState
-from partfrac.solvers.working_state import WorkingState
+from partfrac.solvers.working_state import OPTIONAL_ARRAYS, WorkingState
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -307,6 +307,8 @@ def _expected_arrays(
     for name, kd in fields.items():
         if name == "s_ref" and scalars.get("s_ref", 0) is None:
             continue  # no factored reference: stored as a null scalar
+        if name in OPTIONAL_ARRAYS and f"state.{name}" not in meta.get("arrays", {}):
+            continue  # written only when not empty
         out[f"state.{name}"] = kd
     for col in meta["history"]["columns"]:
         out[f"history.{col}"] = ("f", 1)

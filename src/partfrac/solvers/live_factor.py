@@ -69,7 +69,11 @@ class LiveFactor:
     """
 
     def __init__(
-        self, Bf: sp.csr_matrix, S: FloatArray, method: str = "auto", max_rank: int = MAX_RANK
+        self,
+        Bf: sp.csr_matrix,
+        S: FloatArray,
+        method: str = "auto",
+        max_rank: int = MAX_RANK,
     ) -> None:
         if method not in ("auto", "cholmod", "superlu"):
             raise ValueError(f"method: expected 'auto', 'cholmod' or 'superlu', got {method!r}")

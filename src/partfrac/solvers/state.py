@@ -61,6 +61,7 @@ __all__ = [
     "Records",
     "RunOutcome",
     "StepControl",
+    "StepFactors",
     "stop_requested",
 ]
 
@@ -130,9 +131,8 @@ class StepControl:
     """The finite-step driver's own state (:mod:`partfrac.solvers.steps`): the load-point
     displacement at the first strength (mm), the step size over the nominal one, the
     halvings of the current step, whether steps of prescribed dissipation are on, the
-    bursts of exact events taken, the last increment (``last_dq``, mm; ``last_dlam``, mm;
-    ``last_dD``, N·mm), and the strut stiffnesses of its factor ``step_k`` (N/mm; empty:
-    none)."""
+    bursts of exact events taken, and the last increment (``last_dq``, mm; ``last_dlam``, mm;
+    ``last_dD``, N·mm)."""
 
     u_first: float = 0.0
     step_scale: float = 1.0
@@ -142,7 +142,21 @@ class StepControl:
     last_dq: FloatArray = field(default_factory=lambda: np.zeros(0))
     last_dlam: float = 0.0
     last_dD: float = 0.0
+
+
+@dataclass(frozen=True)
+class StepFactors:
+    """The finite-step driver's factors: the strut stiffnesses of its Newton factor
+    ``step_k`` (N/mm; empty: none), and the live factor of its minimisations (``live_base``,
+    N/mm: the slopes of its last fresh factorization; ``live_struts``, ``live_slopes`` (N/mm)
+    and ``live_offsets``: the updates since; all empty: none; see
+    :class:`~partfrac.solvers.live_factor.LiveFactorState`)."""
+
     step_k: FloatArray = field(default_factory=lambda: np.zeros(0))
+    live_base: FloatArray = field(default_factory=lambda: np.zeros(0))
+    live_struts: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    live_slopes: FloatArray = field(default_factory=lambda: np.zeros(0))
+    live_offsets: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -195,6 +209,7 @@ class DriverState:
     energy: Energy
     counts: Counts
     steps: StepControl
+    factors: StepFactors
     records: Records
     lowrank: LowRankState | None
     face_tangent: FaceTangentState
@@ -390,8 +405,31 @@ class DriverState:
     @property
     def step_k(self) -> FloatArray:
         """Finite-step driver: the strut stiffnesses of its factor, N/mm, empty: none
-        (``steps.step_k``)."""
-        return self.steps.step_k
+        (``factors.step_k``)."""
+        return self.factors.step_k
+
+    @property
+    def live_base(self) -> FloatArray:
+        """Finite-step driver: the slopes of its live factor's last fresh factorization, N/mm,
+        empty: none (``factors.live_base``)."""
+        return self.factors.live_base
+
+    @property
+    def live_struts(self) -> IntArray:
+        """Finite-step driver: the struts of its live factor's updates (``factors.live_struts``)."""
+        return self.factors.live_struts
+
+    @property
+    def live_slopes(self) -> FloatArray:
+        """Finite-step driver: the slopes of its live factor's updates, N/mm
+        (``factors.live_slopes``)."""
+        return self.factors.live_slopes
+
+    @property
+    def live_offsets(self) -> IntArray:
+        """Finite-step driver: where each update of its live factor starts in
+        ``live_struts`` (``factors.live_offsets``)."""
+        return self.factors.live_offsets
 
     @property
     def s_ref(self) -> FloatArray | None:

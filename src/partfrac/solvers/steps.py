@@ -5,44 +5,40 @@ one step per strut event, 10⁴–10⁵ of them for a 3D specimen, each with den
 every strut at a kink. This driver takes *finite* steps instead, as an implicit finite
 element code does:
 
-* **Equilibrium at every step end.** A step ends at an equilibrium of the strut law with
-  history updated by backward Euler (``κ ← max(κ_n, Δ)``), found by Newton's method on the
-  piecewise-linear equations with the consistent tangent (softening struts negative). Once
-  every strut is on the right branch Newton is exact, so the residual at a step end meets the
-  same tolerance as the event driver's, and each strut's force is the law's at its
-  elongation and history.
+* **A step is a minimisation.** At a prescribed load-point displacement a backward-Euler
+  step (``κ ← max(κ_n, Δ)``) has a potential, C¹ and piecewise quadratic in the free
+  displacements; the step ends at its minimum (:mod:`partfrac.solvers.potential_step`):
+  nonlinear conjugate gradients preconditioned by the open-crack stiffness of the iterate's
+  pieces, kept live by CHOLMOD rank updates (:mod:`partfrac.solvers.live_factor`), every
+  direction searched exactly over the struts' knots. The potential falls at every iteration,
+  so however many struts change branch in a step nothing cycles. A step ends when the
+  residual is below ``tuning.step_tol`` (relative), so each strut's force is the law's at its
+  elongation and history to that tolerance.
 * **What it does not see.** A strut that loads and unloads within one step, or a path that
   bends within it: the step ends are right, the path between them is a chord. External work
   is integrated by the trapezoidal rule over the chords, so the energy balance
   ``W − E − D`` is no longer round-off: it measures the discretisation error of the step
-  size (it falls as the steps shrink; ``tests/test_steps.py``). Use the event driver where
-  the exact path matters; this one where the network is large.
-* **Control.** Up to the first strut's strength the response is linear: one step goes
-  there. From then on each step prescribes the energy it dissipates, ``ΔD`` (a
-  dissipation-based arc length, after Gutiérrez 2004 and Verhoosel et al. 2009): the
-  dissipated energy ``D(κ)`` is a function of the history and grows monotonically along any
-  path, so the control goes on increasing through a snapback, where the load-point
-  displacement turns back (such steps are recorded with ``snapping = 1``). A step that would
-  move the load point by more than ``max_step`` is taken under load-point displacement
-  control with that increment instead (early in the loading, where little dissipates).
-* **Step size.** ``ΔD`` defaults to the fracture energy of the struts crossing the specimen's
-  middle cross-section (``x = x_mid``, the plane a tension or bending crack runs near) divided
-  by ``steps_per_crack``; ``max_step`` defaults to a tenth of the load-point displacement at
-  the first strength. A step whose Newton iteration does not converge (the active set cycles,
-  detected as a merit ``‖r‖² + φ²`` that stops halving) is retried at half the size.
-* **Where no finite step converges** (a kink with no consistent side, a snap): after
-  ``tuning.max_halvings`` halvings the driver takes ``tuning.burst_events`` exact steps of
-  the event driver from the same state (its complementarity machinery, snapbacks and jumps
-  included), then goes on with finite steps. ``DriverState.n_bursts`` counts them.
-* **Linear algebra.** The tangent ``K_t = Bfᵀ diag(k_t) Bf`` is assembled on the fixed
-  pattern and factored by CHOLMOD (SuperLU without it) where it is positive definite, which it
-  is on every branch stable under displacement control; where it is not (snapback branches,
-  diffuse softening in 3D) by CHOLMOD's simplicial LDLᵀ (SuperLU without CHOLMOD), refined
-  twice. A positive definite factor is reused, as the preconditioner of CG, while at most
-  ``tuning.reuse_rank`` struts differ from the ones it was built with.
+  size (it falls as the steps shrink; ``tests/verification/test_step_driver.py``).
+* **Step size.** Up to the first strut's strength the response is linear: one step goes
+  there. From then on each step's displacement is the last one's scaled so that the step
+  dissipates about ``ΔD``: the fracture energy of the struts crossing the specimen's middle
+  cross-section (``x = x_mid``) over ``steps_per_crack`` (or ``step_energy``), at most ×2 and
+  at least ×¼ the last, at most ``max_step`` (default a tenth of the load-point displacement
+  at the first strength; ``tuning.post_peak_step`` times it after the peak). A step that
+  dissipates more than ``2 ΔD`` is halved; one of ``tuning.least_step · max_step`` that
+  still does is a **jump**: where the path drops (or snaps back) the minimum at that
+  displacement is taken, as in a displacement-controlled test, and the energy it releases
+  is counted in ``jump_energy`` (``W = E + D + jump energy``). A snapback is therefore not
+  followed: the exact driver follows it. A step whose minimisation does not converge in
+  ``tuning.step_iterations`` iterations is halved, and after ``tuning.max_halvings`` the
+  driver takes ``tuning.burst_events`` exact steps of the event driver from the same state
+  (``DriverState.n_bursts`` counts them), then goes on.
+* **Resuming.** The live factor's bits depend on its updates since its last fresh
+  factorization; a checkpoint holds them, and a resumed run replays them: it goes on with
+  the same bits.
 
-Measured (BENCHMARKS.md): the event driver stays faster on every specimen tried so far; this
-driver is the robust alternative where the event driver's complementarity problems stall.
+Measured (BENCHMARKS.md, ``benchmarks/newton_updown_3d.py``): on 3D 1A and larger the steps
+cost a fraction of the exact driver's events, within 1 % of its peak.
 
 Struts whose own law snaps back (``ε_f ≤ ε_p``) have no finite-step treatment here: the
 driver refuses laws with such struts (the event driver releases them exactly).
@@ -52,19 +48,22 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from partfrac.errors import PartfracError
 from partfrac.loading.problem import Problem
 from partfrac.material.law import Branch
 from partfrac.solvers.driver_check import check_control, check_law
 from partfrac.solvers.events import EventDriver
 from partfrac.solvers.fused import wanted as fused_wanted
+from partfrac.solvers.live_factor import LiveFactor, LiveFactorState
 from partfrac.solvers.low_rank_tangent import LowRankTangent
 from partfrac.solvers.options import SolverOptions
+from partfrac.solvers.potential_step import minimise_step
 from partfrac.solvers.state import DriverState, RunOutcome, stop_requested
+from partfrac.solvers.step_law import StepLaw
 from partfrac.solvers.step_tangent import StepTangent
 from partfrac.solvers.strut_passes import StrutPasses
 from partfrac.solvers.system import DriveSystem
@@ -86,6 +85,10 @@ class StepEnd:
     P: FloatArray
     res: float
     loading: NDArray[np.bool_]
+
+
+class StepStateError(PartfracError, ValueError):
+    """A driver state the finite-step driver cannot continue."""
 
 
 #: The end of a step whose Newton iteration did not converge.
@@ -132,6 +135,17 @@ class StepDriver:
         self.recorder = self.events.recorder
         self.P_scale = law.strength_scale
         self._events_tangent: LowRankTangent | None = None
+        #: the factor of the minimisations (the open-crack stiffness, kept live)
+        method = (
+            options.factorization if options.factorization in ("cholmod", "superlu") else "auto"
+        )
+        self.live = LiveFactor(
+            self.system.Bf,
+            law.S,
+            method=method,
+            max_rank=self.tuning.live_max_rank,
+        )
+        self._live_counted = (self.live.n_factorizations, self.live.n_solves)
 
     def run(
         self,
@@ -144,6 +158,22 @@ class StepDriver:
         """Run to the stop rule (see :meth:`EventDriver.run`). A resumed run holds the factor
         and the bursts' tangent the saved one held, so it takes the same solves."""
         if resume is not None:
+            if resume.u_first > 0.0 and not resume.live_base.size:
+                raise StepStateError(
+                    "resume: the checkpoint was written by an earlier finite-step driver "
+                    "(Newton steps, no live factor); this one minimises each step's "
+                    "potential and cannot continue it: run again from the start"
+                )
+            if resume.live_base.size:
+                self.live.restore(
+                    LiveFactorState(
+                        resume.live_base,
+                        resume.live_struts,
+                        resume.live_slopes,
+                        resume.live_offsets,
+                    )
+                )
+                self._live_counted = (self.live.n_factorizations, self.live.n_solves)
             if resume.step_k.size:
                 self.solver.restore(resume.step_k)
             if resume.s_ref is not None:
@@ -163,6 +193,9 @@ class StepDriver:
         self.events.sync(st)
         k = self.solver.k_fac
         st.step_k = np.zeros(0) if k is None else k.copy()
+        live = self.live.state()
+        st.live_base, st.live_struts = live.base, live.struts
+        st.live_slopes, st.live_offsets = live.slopes, live.offsets
 
     # ------------------------------------------------------------------ the law at a trial
     def _trial(
@@ -179,104 +212,72 @@ class StepDriver:
         loading = (delta > kappa_n) & (delta > law.d_p) & (kappa_n < law.d_f)
         return kappa, P, k, loading
 
-    def _dissipation_rate(self, kappa: FloatArray) -> FloatArray:
-        """``dD/dκ`` of each strut (N) on its envelope at ``κ`` (0 where virgin or broken)."""
-        law = self.law
-        P = law.envelope(np.maximum(kappa, law.d_p))
-        if law.secant:
-            rate = 0.5 * (P - law.k_s * np.minimum(kappa, law.d_f))
-        else:
-            rate = P * (1.0 - law.k_s / law.S)
-        return np.where((kappa >= law.d_p) & (kappa < law.d_f), rate, 0.0)
-
     # ------------------------------------------------------------------ one step
-    def _newton(
-        self,
-        q0: FloatArray,
-        lam0: float,
-        kappa_n: FloatArray,
-        D_n: float,
-        mode: str,
-        target: float,
-        start_loading: NDArray[np.bool_],
-        start: tuple[FloatArray, float] | None = None,
-    ) -> StepEnd:
-        """Newton's method for one step from ``(q0, λ0)``: the equilibrium with ``λ = target``
-        (mode ``u``) or ``D = D_n + target`` (mode ``D``). The first tangent takes the struts
-        of ``start_loading`` (on their envelope) as loading, unless a ``start`` point
-        ``(q, λ)`` is given (a predictor) to iterate from. A backtracking line search on
-        ``‖r‖² + φ²`` (relative residual and constraint) keeps the active set from cycling.
-        Returns the step's end (:class:`StepEnd`), not converged where Newton fails."""
-        law, opt = self.law, self.options
-        Bf, BfT, bc = self.system.Bf, self.system.BfT, self.system.bc
-        scale = max(abs(target), 1e-300)
+    def _elastic_rate(self) -> FloatArray:
+        """The free displacements per unit load-point displacement of the elastic network
+        (mm/mm): a solve with the live factor, which holds the elastic stiffness until the
+        first strength, refined twice."""
+        S, Bf, BfT = self.law.S, self.system.Bf, self.system.BfT
+        rhs = -np.asarray(BfT @ (S * self.system.bc)).ravel()
+        x = self.live.solve(rhs)
+        for _ in range(2):  # refined against the stiffness without the factor's ghost
+            x = x + self.live.solve(rhs - BfT @ (S * (Bf @ x)))
+        self.solver.counters.n_solves += 3
+        self._live_counted = (self.live.n_factorizations, self.live.n_solves)
+        return x
 
-        def evaluate(q: FloatArray, lam: float) -> tuple[Any, ...]:
-            delta = Bf @ q + bc * lam
-            kappa, P, k, loading = self._trial(delta, kappa_n)
-            r = BfT @ P
-            load = float(self.problem.load(self.system.B.T @ P))
-            res = float(np.linalg.norm(r)) / max(abs(load), self.P_scale)
-            if mode == "D":
-                phi = (float(law.dissipated_energy(kappa).sum()) - D_n - target) / scale
-            else:
-                phi = (lam - target) / scale
-            return delta, kappa, P, k, loading, r, res, phi, res * res + phi * phi
+    def _minimise(self, q0: FloatArray, lam: float, kappa_n: FloatArray) -> StepEnd:
+        """The step to the load-point displacement ``lam`` (mm) from the history ``kappa_n``
+        that minimises the step's potential (:mod:`partfrac.solvers.potential_step`), from
+        the unknowns ``q0`` (mm); not converged where the minimisation is not."""
+        law, sysm = self.law, self.system
+        out = minimise_step(
+            StepLaw(law, kappa_n),
+            sysm.Bf,
+            sysm.BfT,
+            sysm.bc,
+            q0,
+            lam,
+            self.live,
+            tol=self.tuning.step_tol,
+            max_iterations=self.tuning.step_iterations,
+            force_scale=self.P_scale,
+        )
+        counters = self.solver.counters
+        n_fac, n_sol = self._live_counted
+        counters.n_factorizations += self.live.n_factorizations - n_fac
+        counters.n_solves += self.live.n_solves - n_sol
+        self._live_counted = (self.live.n_factorizations, self.live.n_solves)
+        if not out.converged:
+            return NOT_CONVERGED
+        delta = sysm.Bf @ out.q + sysm.bc * lam
+        kappa, P, _, loading = self._trial(delta, kappa_n)
+        return StepEnd(True, out.q, lam, kappa, P, out.residual, loading)
 
-        if start is None:  # the first iteration is the tangent predictor from the start
-            q, lam = q0.copy(), lam0
+    def _displacement_step(self, st: WorkingState, cap_full: float, nominal_D: float) -> float:
+        """The load-point displacement (mm) of the next minimisation: the last step's scaled
+        to dissipate about ``nominal_D`` (N·mm; at most ×2, at least ×¼), at most
+        ``cap_full`` (mm; ``tuning.post_peak_step`` times it after the peak), times the step
+        scale, at least :meth:`_least_step`."""
+        cap = cap_full
+        if st.load < 0.999 * st.P_peak:
+            cap *= self.tuning.post_peak_step
+        if st.last_dlam > 0.0 and st.last_dD > 0.0:
+            dlam = st.last_dlam * float(np.clip(nominal_D / st.last_dD, 0.25, 2.0))
+        elif st.last_dlam > 0.0:
+            dlam = 2.0 * st.last_dlam
         else:
-            q, lam = start[0].copy(), start[1]
-        cur = evaluate(q, lam)
-        history: list[float] = []
-        for it in range(self.tuning.max_newton):
-            delta, kappa, P, k, loading, r, res, phi, merit = cur
-            if it == 0 and start is None:
-                # at the start point a strut on its envelope is at a kink: take it as loading
-                # if it was loading in the last step (the predictor)
-                kink = start_loading & (kappa_n < law.d_f)
-                loading = loading | kink
-                k = np.where(kink, law.k_s, k)
-            elif res <= opt.tol and abs(phi) <= 1e-9:
-                return StepEnd(True, q, lam, kappa, P, res, loading)
-            kl = np.asarray(BfT @ (k * bc)).ravel()
-            sol = self.solver.solve(k, np.column_stack([-r, kl]))
-            x_r, x_l = sol.x[:, 0], sol.x[:, 1]
-            if mode == "u":
-                dlam = target - lam
-            else:
-                g = np.where(loading, self._dissipation_rate(np.maximum(delta, kappa_n)), 0.0)
-                a = float(g @ (Bf @ x_r))
-                b = float(g @ (bc - Bf @ x_l))
-                if not np.isfinite(b) or abs(b) <= 1e-300:
-                    return NOT_CONVERGED
-                dlam = (-phi * scale - a) / b
-            dq = x_r - x_l * dlam
-            if not (np.all(np.isfinite(dq)) and np.isfinite(dlam)):
-                return NOT_CONVERGED
-            alpha, best = 1.0, None
-            while alpha >= 1.0 / 64:
-                trial = evaluate(q + alpha * dq, lam + alpha * dlam)
-                if best is None or trial[-1] < best[1][-1]:
-                    best = (alpha, trial)
-                if (it == 0 and start is None) or trial[-1] <= (1.0 - 1e-4 * alpha) * merit:
-                    break
-                alpha *= 0.5
-            assert best is not None
-            alpha, cur = best
-            # stagnation (the active set cycling): give up early, the step will be smaller
-            history.append(cur[-1])
-            stall = self.tuning.stagnation
-            if len(history) > stall and history[-1] > 0.5 * history[-1 - stall]:
-                return NOT_CONVERGED
-            q, lam = q + alpha * dq, lam + alpha * dlam
-        return NOT_CONVERGED
+            dlam = cap
+        dlam = max(min(dlam, cap) * st.step_scale, self._least_step(cap_full))
+        if self.options.max_displacement is not None:
+            dlam = min(dlam, max(self.options.max_displacement - st.lam, 0.0))
+        return dlam
 
-    def _stable(self, delta: FloatArray, kappa: FloatArray) -> bool:
-        """The tangent at fixed control positive definite at a step end (loading struts on
-        their softening slope)."""
-        k = self.law.tangent(self.law.branch(delta, kappa, side=1), kappa)
-        return self.solver.positive(k)
+    def _least_step(self, cap_full: float) -> float:
+        """The least load-point displacement of a minimisation's step, mm: where the path
+        drops, a step that small that still dissipates too much is taken as a jump (without
+        it the steps would shrink towards the drop without reaching it)."""
+        return self.tuning.least_step * cap_full
 
     # ------------------------------------------------------------------ the loop
     def _default_step_energy(self) -> float:
@@ -318,14 +319,10 @@ class StepDriver:
             delta_n = self.system.B @ st.u
             D_n = float(law.dissipated_energy(kappa_n).sum())
             cap_full = opt.max_step if opt.max_step is not None else 0.1 * st.u_first
-            cap = cap_full * st.step_scale
-            if opt.max_displacement is not None and not st.snapping:
-                cap = min(cap, max(opt.max_displacement - st.lam, 0.0))
             if st.u_first == 0.0:
                 # linear up to the first strength: one step there
-                rhs = np.asarray(self.system.BfT @ (law.S * self.system.bc)).ravel()[:, None]
-                sol = self.solver.solve(law.S, rhs)
-                rate = self.system.bc - self.system.Bf @ sol.x[:, 0]
+                x_rate = self._elastic_rate()
+                rate = self.system.bc + self.system.Bf @ x_rate
                 with np.errstate(divide="ignore", invalid="ignore"):
                     lim = np.where(rate > 0, (law.d_p - delta_n) / rate, np.inf)
                 lam_first = st.lam + float(lim.min())
@@ -334,47 +331,43 @@ class StepDriver:
                     break
                 if opt.max_displacement is not None:
                     lam_first = min(lam_first, opt.max_displacement)
-                attempts = [("u", lam_first)]
-            elif opt.control == "displacement" or not st.dissipation_control:
-                attempts = [("u", st.lam + cap)]
+                mode, target = "u", lam_first
             else:
-                attempts = [("D", nominal_D * st.step_scale)]
+                mode = "p"
+                target = st.lam + self._displacement_step(st, cap_full, nominal_D)
             out: StepEnd | None = None
-            mode = ""
-            for mode, target in attempts:
-                starts: list[tuple[FloatArray, float] | None] = [None]
-                if mode == "D" and last is not None and last[2] > 0:
-                    # secant predictor: the last increment scaled to this step's dissipation
-                    f = float(np.clip(target / last[2], 0.25, 4.0))
-                    starts.insert(0, (q + f * last[0], st.lam + f * last[1]))
-                for start in starts:
-                    end = self._newton(q, st.lam, kappa_n, D_n, mode, target, st.prev_active, start)
-                    out = end if end.converged else None
-                    if out is not None:
-                        break
-                if out is not None and mode == "D" and out.lam - st.lam > cap_full * (1 + 1e-9):
-                    # the load point would move too far for this ΔD: a u step instead
-                    attempts.append(("u", st.lam + cap))
-                    out = None
-                    continue
-                if (
-                    out is not None
-                    and mode == "u"
-                    and st.u_first > 0.0
-                    and not st.dissipation_control
-                ):
-                    dD = float(law.dissipated_energy(out.kappa).sum()) - D_n
-                    falling = float(self.problem.load(self.system.B.T @ out.P)) < st.load
-                    if opt.control != "displacement" and (dD > 2.0 * nominal_D or falling):
-                        # too much dissipation (or past the peak) for a u step: from here on,
-                        # steps of prescribed dissipation
-                        st.dissipation_control = True
-                        out = None
-                        break
+            jumped = too_much = False
+            if mode == "p":
+                # the minimum of the step's potential at the next displacement, from the last
+                # increment scaled to it (the predictor)
+                q0 = q
+                if last is not None and last[1] > 0.0:
+                    q0 = q + ((target - st.lam) / last[1]) * last[0]
+                end = self._minimise(q0, target, kappa_n)
+                out = end if end.converged else None
                 if out is not None:
-                    break
-            if out is None and st.dissipation_control and mode == "u" and len(attempts) == 1:
-                continue  # switched to dissipation control: redo the step with it
+                    dD = float(law.dissipated_energy(out.kappa).sum()) - D_n
+                    if dD > 2.0 * nominal_D:
+                        if target - st.lam > self._least_step(cap_full) * (1 + 1e-9):
+                            out = None  # too much for one step: a smaller one
+                            too_much = True
+                        else:
+                            # as much however small the step: the path drops (or snaps
+                            # back) here; the minimum at this displacement is taken, a jump,
+                            # its released energy counted
+                            jumped = True
+            else:  # the linear step to the first strength, exact
+                q_lin = q + x_rate * (target - st.lam)
+                delta_lin = self.system.Bf @ q_lin + self.system.bc * target
+                kappa_lin, P_lin, _, loading_lin = self._trial(delta_lin, kappa_n)
+                res_lin = float(np.linalg.norm(self.system.BfT @ P_lin)) / max(
+                    abs(float(self.problem.load(self.system.B.T @ P_lin))), self.P_scale
+                )
+                out = StepEnd(True, q_lin, target, kappa_lin, P_lin, res_lin, loading_lin)
+            if too_much:
+                st.step_scale *= 0.5
+                st.n_halvings += 1
+                continue
             if out is None:
                 st.step_scale *= 0.5
                 st.n_halvings += 1
@@ -397,16 +390,7 @@ class StepDriver:
             st.last_dq, st.last_dlam, st.last_dD = last
             u_new = self.system.full(q_new, lam)
             delta = self.system.B @ u_new
-            stable = True
-            if mode == "u" and st.u_first > 0.0:
-                stable = self._stable(delta, kappa)
-                if not stable and opt.control == "displacement":
-                    st.status = "snapback"
-                    st.message = (
-                        f"the path turns back at u = {st.lam:.6g} mm: no stable equilibrium "
-                        "under load-point displacement control (use control 'path')"
-                    )
-                    break
+            stable = True  # a minimum of the potential is stable at fixed displacement
             if st.u_first == 0.0:
                 st.u_first = lam
                 # the struts that reached their strength start the next step loading
@@ -417,7 +401,16 @@ class StepDriver:
             dlam = lam - st.lam
             if dlam < 0 and not st.snapping:
                 st.snapping, st.lam_max = True, st.lam
+            if jumped:
+                E_n = float(law.stored_energy(delta_n, kappa_n).sum())
+                before = st.W - E_n - D_n
             st.W += 0.5 * (st.load + load) * dlam
+            if jumped:
+                # the energy released in the jump: what the step's balance lost
+                E_new = float(law.stored_energy(delta, kappa, P).sum())
+                D_new = float(law.dissipated_energy(kappa).sum())
+                st.W_jump += (st.W - E_new - D_new) - before
+                st.n_jumps += 1
             if not st.snapping:
                 st.W_dc += 0.5 * (st.load + load) * dlam
             if st.snapping and lam >= st.lam_max:

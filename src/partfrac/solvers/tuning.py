@@ -34,7 +34,15 @@ class TuningError(PartfracError, ValueError):
 #: Fields that are switches (bool); every other field is a count (int) or a float.
 _BOOLS = ("rebase", "member_g")
 #: Float fields and the least value each may take (inclusive) — ``inf`` allowed where noted.
-_FLOATS = {"refine_skip": 0.0, "face_rate_tol": 0.0, "face_max_cond": 1.0, "unbounded_qp": 1.0}
+_FLOATS = {
+    "refine_skip": 0.0,
+    "face_rate_tol": 0.0,
+    "face_max_cond": 1.0,
+    "unbounded_qp": 1.0,
+    "step_tol": 0.0,
+    "post_peak_step": 1.0,
+    "least_step": 0.0,
+}
 #: Integer fields whose least value is not 0.
 _INT_MIN = {
     "grow_max": -1,
@@ -50,6 +58,7 @@ _INT_MIN = {
     "burst_events": 1,
     "max_krylov": 1,
     "stagnation": 1,
+    "step_iterations": 1,
 }
 
 
@@ -178,6 +187,24 @@ class Tuning:
     #: ``steps`` driver: Krylov iterations with a reused factor before the tangent is
     #: refactored.
     max_krylov: int = 25
+    #: ``steps`` driver: relative equilibrium tolerance of a step that minimises the step's
+    #: potential (``‖Bfᵀ P‖`` over the load or the largest strut strength); 1e-3 costs
+    #: accuracy on 3D 1A, 1e-6 up to twice the solves for nothing measurable
+    #: (``benchmarks/potential_prototype_3d.py``).
+    step_tol: float = 1e-4
+    #: ``steps`` driver: iterations of one such minimisation before the step is cut.
+    step_iterations: int = 200
+    #: ``steps`` driver: the largest load-point displacement of a step after the peak, over
+    #: the one before it (``max_step``). Larger values cost fewer steps in the tail, which
+    #: dissipates little per step, but can land a step on another crack path (2D 3A, seed 0:
+    #: 5 gave a dissipated energy 3.7 % off the exact one at the stop, 1 gave 0.13 %).
+    post_peak_step: float = 1.0
+    #: ``steps`` driver: the least load-point displacement of a step, over ``max_step``; a
+    #: step that small that still dissipates more than twice the step's energy is a jump.
+    least_step: float = 1e-3
+    #: ``steps`` driver: the live factor is refactored, not updated, where more struts than
+    #: this changed slope (``partfrac.solvers.live_factor.MAX_RANK``).
+    live_max_rank: int = 400
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -36,12 +36,17 @@ from partfrac.solvers.state import (
     PeakAndStop,
     Records,
     StepControl,
+    StepFactors,
 )
 
 __all__ = ["WorkingState"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+#: Array fields a checkpoint holds only when they are not empty (a checkpoint without them
+#: has none): the live factor of the finite-step driver's minimisations.
+OPTIONAL_ARRAYS = frozenset({"live_base", "live_struts", "live_slopes", "live_offsets"})
 
 #: The low-rank tangent's fields, in the order of :class:`LowRankState`'s (after ``s_ref``).
 _LOWRANK_REST = (
@@ -139,6 +144,11 @@ class WorkingState:
     #: the strut stiffnesses of its factor, N/mm (empty: none); the tangent of its bursts
     #: of events is saved in ``s_ref`` and the other fields of the low-rank tangent
     step_k: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: the live factor of its minimisations (``LiveFactorState``; empty: none)
+    live_base: FloatArray = field(default_factory=lambda: np.zeros(0))
+    live_struts: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    live_slopes: FloatArray = field(default_factory=lambda: np.zeros(0))
+    live_offsets: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     #: The LCP face factor kept across increments (``complementarity.FaceFactors.dump``)
     face_key: NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     face_ids: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -185,7 +195,11 @@ class WorkingState:
             counts=Counts(self.n_releases, self.n_factorizations, self.n_solves),
             steps=StepControl(
                 self.u_first, self.step_scale, self.n_halvings, self.dissipation_control,
-                self.n_bursts, self.last_dq, self.last_dlam, self.last_dD, self.step_k,
+                self.n_bursts, self.last_dq, self.last_dlam, self.last_dD,
+            ),
+            factors=StepFactors(
+                self.step_k, self.live_base, self.live_struts, self.live_slopes,
+                self.live_offsets,
             ),
             records=Records(self.history, self.snapshots),
             lowrank=lowrank,
