@@ -255,13 +255,13 @@ CONTROL: dict[str, Key] = {
     "driver": key(
         choice(("events", "steps")),
         "events",
-        "events (exact, one step per strut event) or steps (finite steps of "
-        "prescribed dissipation, Newton's method at each: for large 3D networks)",
+        "events (exact, one step per strut event) or steps (finite steps, each the "
+        "minimum of the step's potential, sized by what they dissipate: for large 3D networks)",
         flag=Flag(
             "--driver",
-            "events (exact: one step per strut event; default) or steps (finite steps of "
-            "prescribed dissipation with Newton's method at each, many strut changes per step; "
-            "energy balance = discretisation error)",
+            "events (exact: one step per strut event; default) or steps (finite steps, each the "
+            "minimum of the step's potential, sized by what they dissipate, many strut changes "
+            "per step; energy balance = discretisation error; snapbacks taken as jumps)",
             choices=("events", "steps"),
         ),
     ),

@@ -74,7 +74,7 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class StepEnd:
-    """Where Newton's method ended a step: whether it converged, the unknowns ``q`` (mm) and
+    """Where a step ended: whether it converged, the unknowns ``q`` (mm) and
     control ``lam`` (mm), the history ``kappa`` (mm) and forces ``P`` (N) there, the relative
     residual, and the struts loading."""
 
@@ -91,7 +91,7 @@ class StepStateError(PartfracError, ValueError):
     """A driver state the finite-step driver cannot continue."""
 
 
-#: The end of a step whose Newton iteration did not converge.
+#: The end of a step that did not converge.
 NOT_CONVERGED = StepEnd(
     False, np.zeros(0), 0.0, np.zeros(0), np.zeros(0), np.inf, np.zeros(0, dtype=bool)
 )

@@ -172,10 +172,11 @@ class Tuning:
     fused_min_struts: int = 10_000
 
     # ---------------------------------------------------------------- step driver
-    #: ``steps`` driver: Newton iterations of one step before it is retried smaller.
+    #: Without effect, accepted so that tunings that set it still load: the ``steps``
+    #: driver's Newton iterations of one step (its steps now minimise the step's potential).
     max_newton: int = 12
-    #: ``steps`` driver: Newton gives up when its merit has not halved over this many
-    #: iterations.
+    #: Without effect, as ``max_newton``: when the Newton steps gave up on a merit that had
+    #: not halved over this many iterations.
     stagnation: int = 4
     #: ``steps`` driver: halvings of a step before the driver takes a burst of exact events.
     max_halvings: int = 2
