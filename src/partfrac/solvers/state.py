@@ -47,6 +47,7 @@ from partfrac.solvers.cache_states import (
 from partfrac.solvers.fast_path import FastPathCounts
 from partfrac.solvers.records import History
 from partfrac.solvers.snapshots import SnapshotKeeper
+from partfrac.solvers.step_state import StepControl, StepFactors
 
 __all__ = [
     "Counts",
@@ -61,6 +62,7 @@ __all__ = [
     "Records",
     "RunOutcome",
     "StepControl",
+    "StepFactors",
     "stop_requested",
 ]
 
@@ -126,26 +128,6 @@ class Counts:
 
 
 @dataclass(frozen=True)
-class StepControl:
-    """The finite-step driver's own state (:mod:`partfrac.solvers.steps`): the load-point
-    displacement at the first strength (mm), the step size over the nominal one, the
-    halvings of the current step, whether steps of prescribed dissipation are on, the
-    bursts of exact events taken, the last increment (``last_dq``, mm; ``last_dlam``, mm;
-    ``last_dD``, N·mm), and the strut stiffnesses of its factor ``step_k`` (N/mm; empty:
-    none)."""
-
-    u_first: float = 0.0
-    step_scale: float = 1.0
-    n_halvings: int = 0
-    dissipation_control: bool = False
-    n_bursts: int = 0
-    last_dq: FloatArray = field(default_factory=lambda: np.zeros(0))
-    last_dlam: float = 0.0
-    last_dD: float = 0.0
-    step_k: FloatArray = field(default_factory=lambda: np.zeros(0))
-
-
-@dataclass(frozen=True)
 class Records:
     """The run's records: the step table with its strut-state changes, and the kept field
     snapshots (live objects the driver appends to)."""
@@ -195,6 +177,7 @@ class DriverState:
     energy: Energy
     counts: Counts
     steps: StepControl
+    factors: StepFactors
     records: Records
     lowrank: LowRankState | None
     face_tangent: FaceTangentState
@@ -390,8 +373,31 @@ class DriverState:
     @property
     def step_k(self) -> FloatArray:
         """Finite-step driver: the strut stiffnesses of its factor, N/mm, empty: none
-        (``steps.step_k``)."""
-        return self.steps.step_k
+        (``factors.step_k``)."""
+        return self.factors.step_k
+
+    @property
+    def live_base(self) -> FloatArray:
+        """Finite-step driver: the slopes of its live factor's last fresh factorization, N/mm,
+        empty: none (``factors.live_base``)."""
+        return self.factors.live_base
+
+    @property
+    def live_struts(self) -> IntArray:
+        """Finite-step driver: the struts of its live factor's updates (``factors.live_struts``)."""
+        return self.factors.live_struts
+
+    @property
+    def live_slopes(self) -> FloatArray:
+        """Finite-step driver: the slopes of its live factor's updates, N/mm
+        (``factors.live_slopes``)."""
+        return self.factors.live_slopes
+
+    @property
+    def live_offsets(self) -> IntArray:
+        """Finite-step driver: where each update of its live factor starts in
+        ``live_struts`` (``factors.live_offsets``)."""
+        return self.factors.live_offsets
 
     @property
     def s_ref(self) -> FloatArray | None:
