@@ -135,7 +135,9 @@ def _run(spec: Any, ahead: int, stop: float, max_rank: int | None = None) -> dic
     face_tangent.FaceTangent._columns = timed  # type: ignore[method-assign]
     try:
         c0 = time.process_time()
-        res = partfrac.run(spec, stop_fraction=stop, tuning=tuning_of(ahead, max_rank))
+        res = partfrac.run(
+            spec, driver="events", stop_fraction=stop, tuning=tuning_of(ahead, max_rank)
+        )
         cpu = time.process_time() - c0
     finally:
         face_tangent.FaceTangent._columns = columns  # type: ignore[method-assign]

@@ -90,7 +90,7 @@ def _run(spec: Any, plain: bool, stop: float) -> dict[str, Any]:
             for (owner, name), f in PLAIN.items():
                 setattr(owner, name, f)
         c0 = time.process_time()
-        res = partfrac.run(spec, stop_fraction=stop)
+        res = partfrac.run(spec, driver="events", stop_fraction=stop)
         cpu = time.process_time() - c0
     finally:
         for (owner, name), f in saved.items():

@@ -43,7 +43,7 @@ from partfrac.solvers.fused import available
 def _run(spec: Any, compiled: str, stop: float, max_steps: int | None = None) -> dict[str, Any]:
     kw: dict[str, Any] = {} if max_steps is None else {"max_steps": max_steps}
     c0 = time.process_time()
-    res = partfrac.run(spec, stop_fraction=stop, compiled=compiled, **kw)
+    res = partfrac.run(spec, driver="events", stop_fraction=stop, compiled=compiled, **kw)
     return run_row(compiled, res, time.process_time() - c0)
 
 

@@ -348,7 +348,7 @@ def main() -> None:
         exact = None
         if args.exact:
             t = time.perf_counter()
-            exact = partfrac.run(spec)
+            exact = partfrac.run(spec, driver="events")
             print(
                 f"  event driver: {exact.status}, {len(exact.history.rows['u'])} steps, "
                 f"{time.perf_counter() - t:.1f} s, peak {max(exact.history.rows['P']):.4g} N"

@@ -111,7 +111,7 @@ def _run(size: str, seed: int, variant: str) -> dict[str, float]:
         stack.enter_context(_timed(complementarity, "solve_indirect", indirect))
         spec = direct_tension(size, dim=3, seed=seed)
         c0, t0 = time.process_time(), time.perf_counter()
-        out = partfrac.run(spec)
+        out = partfrac.run(spec, driver="events")
         cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     h = out.history
     return {

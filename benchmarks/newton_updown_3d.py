@@ -397,7 +397,7 @@ def main() -> None:
             ref = (z["u"], z["P"], z["D"])
         elif args.exact:
             t = time.perf_counter()
-            ex = partfrac.run(spec)
+            ex = partfrac.run(spec, driver="events")
             r = ex.history.rows
             ref = (np.asarray(r["u"]), np.asarray(r["P"]), np.asarray(r["dissipated_energy"]))
             print(

@@ -660,7 +660,7 @@ def main() -> None:
             print(f"  exact curve from {cache}: {len(ref[0])} rows")
         elif args.exact:
             t = time.perf_counter()
-            ex = partfrac.run(spec)
+            ex = partfrac.run(spec, driver="events")
             r = ex.history.rows
             ref = (np.asarray(r["u"]), np.asarray(r["P"]), np.asarray(r["dissipated_energy"]))
             print(

@@ -73,7 +73,9 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
             raise _Stop
 
     try:
-        status = partfrac.run(spec, stop_fraction=args.stop, on_step=on_step).status
+        status = partfrac.run(
+            spec, driver="events", stop_fraction=args.stop, on_step=on_step
+        ).status
     except _Stop:
         status = "wall_limit"
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0

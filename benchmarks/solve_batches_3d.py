@@ -105,7 +105,9 @@ def run_histogram(spec: Any, stop: float) -> tuple[dict[int, int], dict[int, flo
     linear.Factor.solve = counted  # type: ignore[method-assign]
     try:
         t0 = time.perf_counter()
-        partfrac.run(spec, stop_fraction=stop, on_step=lambda st: seen.update(h=st.history))
+        partfrac.run(
+            spec, driver="events", stop_fraction=stop, on_step=lambda st: seen.update(h=st.history)
+        )
         wall = time.perf_counter() - t0
     finally:
         linear.Factor.solve = orig  # type: ignore[method-assign]

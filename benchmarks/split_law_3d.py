@@ -70,7 +70,7 @@ def _run(spec: Any, whole: bool, stop: float) -> dict[str, Any]:
     events.EventDriver.__init__ = init  # type: ignore[method-assign]
     try:
         c0 = time.process_time()
-        res = partfrac.run(spec, stop_fraction=stop)
+        res = partfrac.run(spec, driver="events", stop_fraction=stop)
         cpu = time.process_time() - c0
     finally:
         events.EventDriver.__init__ = original  # type: ignore[method-assign]

@@ -168,9 +168,10 @@ CONTROL: Mapping[str, Key] = MappingProxyType(
             file_only=True,
         ),
         "driver": key(
-            _exactly(("events", "steps"), "'events' or 'steps'"),
+            _exactly(("auto", "events", "steps"), "'auto', 'events' or 'steps'"),
             None,
-            "events (exact, one step per strut event) or steps (finite steps)",
+            "auto (events for 2D and 3D up to 3000 particles, steps above), events (exact, one "
+            "step per strut event) or steps (finite steps)",
             unset=_CONTROL_DEFAULT,
             file_only=True,
         ),

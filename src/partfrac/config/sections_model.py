@@ -253,16 +253,19 @@ CONTROL: dict[str, Key] = {
         ),
     ),
     "driver": key(
-        choice(("events", "steps")),
-        "events",
-        "events (exact, one step per strut event) or steps (finite steps, each the "
-        "minimum of the step's potential, sized by what they dissipate: for large 3D networks)",
+        choice(("auto", "events", "steps")),
+        "auto",
+        "auto (events for 2D and 3D up to 3000 particles, steps above), events (exact, one "
+        "step per strut event) or steps (finite steps, each the minimum of the step's "
+        "potential, sized by what they dissipate: for large 3D networks)",
         flag=Flag(
             "--driver",
-            "events (exact: one step per strut event; default) or steps (finite steps, each the "
-            "minimum of the step's potential, sized by what they dissipate, many strut changes "
-            "per step; energy balance = discretisation error; snapbacks taken as jumps)",
-            choices=("events", "steps"),
+            "auto (default: events for 2D and for 3D up to 3000 particles, steps above; "
+            "summary.json says which ran and why), events (exact: one step per strut event) or "
+            "steps (finite steps, each the minimum of the step's potential, sized by what they "
+            "dissipate, many strut changes per step; energy balance = discretisation error; "
+            "snapbacks taken as jumps)",
+            choices=("auto", "events", "steps"),
         ),
     ),
     "steps_per_crack": key(

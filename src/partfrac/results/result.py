@@ -208,6 +208,8 @@ class Result(CurveView):
             "n_released_struts": int(self.counters.get("n_releases", 0)),
             "wall_time_s": float(self.counters.get("wall_time", 0.0)),
             "seed": self.parameters.get("seed"),
+            "driver": self.parameters.get("driver"),
+            "driver_reason": self.parameters.get("driver_reason"),
             "parameters": dict(self.parameters),
             "units": {
                 "length": "mm",

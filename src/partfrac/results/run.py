@@ -10,6 +10,7 @@ the drivers, and :func:`register_driver` adds one without touching the others.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -17,7 +18,7 @@ from typing import Any, Protocol
 
 from partfrac.loading.problem import Problem
 from partfrac.results.result import Result
-from partfrac.solvers.driver_check import DriverChoiceError
+from partfrac.solvers.driver_check import STEP_CONTROLS, DriverChoiceError
 from partfrac.solvers.events import EventDriver
 from partfrac.solvers.options import SolverOptions
 from partfrac.solvers.state import DriverState, RunOutcome
@@ -103,6 +104,57 @@ def driver_entry(name: str) -> DriverEntry:
     return entry
 
 
+#: Under ``driver="auto"`` a 3D network of at most this many particles runs on the exact
+#: event driver, a larger one on the finite-step driver. 3D 1A has 2 609 (of 2 876 packed);
+#: from there on the finite steps are the faster (3D 1A: 3.6 s against 17 s; 3D 2A: about 2
+#: minutes against half an hour; BENCHMARKS.md), and up to 3D 1A's size the results stay
+#: the exact driver's.
+AUTO_EXACT_MAX_PARTICLES = 3000
+
+
+@dataclass(frozen=True)
+class DriverChoice:
+    """The driver a run takes (a name of :data:`DRIVERS`) and why, in words (recorded as
+    ``driver`` and ``driver_reason`` in the summary)."""
+
+    name: str
+    reason: str
+
+
+def choose_driver(problem: Problem, options: SolverOptions) -> DriverChoice:
+    """The driver of ``options.driver``, where ``auto`` is chosen by the network's dimension
+    and size (:data:`AUTO_EXACT_MAX_PARTICLES`), and by what the finite-step driver can run
+    (its controls, no brittle struts)."""
+    if options.driver != "auto":
+        return DriverChoice(options.driver, f"asked for: driver {options.driver!r}")
+    net = problem.network
+    n, limit = int(net.n_nodes), AUTO_EXACT_MAX_PARTICLES
+    if net.dim == 2:
+        return DriverChoice(
+            "events", "auto: 2D, where the exact event driver is as fast as finite steps"
+        )
+    if n <= limit:
+        return DriverChoice(
+            "events", f"auto: 3D with {n} particles, at most {limit}: the exact event driver"
+        )
+    if options.control not in STEP_CONTROLS or problem.law.n_snapback:
+        why = (
+            f"control {options.control!r}"
+            if options.control not in STEP_CONTROLS
+            else f"{problem.law.n_snapback} brittle struts"
+        )
+        return DriverChoice(
+            "events",
+            f"auto: 3D with {n} particles, but the finite-step driver cannot run {why}: "
+            "the exact event driver",
+        )
+    return DriverChoice(
+        "steps",
+        f"auto: 3D with {n} particles, more than {limit}: finite steps (their number does "
+        "not grow with the size, the exact driver's events do)",
+    )
+
+
 def _finished(state: DriverState) -> RunOutcome:
     """The outcome of a state whose run had already ended (its final checkpoint): nothing is
     left to do, so the driver is not called (it would take one more step)."""
@@ -154,6 +206,10 @@ def solve(
         than ``running``) is turned into its result directly.
     """
     options = SolverOptions() if options is None else options
+    choice = choose_driver(problem, options)
+    asked = options.driver
+    if choice.name != options.driver:
+        options = dataclasses.replace(options, driver=choice.name)
     t0 = time.perf_counter()
     if resume is not None and resume.status != "running":
         out = _finished(resume)
@@ -175,6 +231,8 @@ def solve(
             # the method of the driver that ran, and its name in SolverOptions.driver
             "solver": driver_entry(options.driver).solver,
             "driver": options.driver,
+            "driver_asked": asked,
+            "driver_reason": choice.reason,
             "stop_fraction": options.stop_fraction,
             "max_displacement": options.max_displacement,
             "max_step": options.max_step,

@@ -53,10 +53,13 @@ class SolverOptions:
         jump), or the name of one of the problem's gauges (e.g. ``cmod``): indirect control
         of that gauge's opening, which must increase along the whole path.
     driver
-        ``events`` (the default: exact, one step per strut event, this module) or ``steps``
-        (finite steps of prescribed dissipation with Newton's method at each, many strut
-        changes per step: for large 3D networks, see :mod:`partfrac.solvers.steps`; control
-        ``path`` or ``displacement`` only, see :mod:`partfrac.solvers.driver_check`).
+        ``auto`` (the default: the exact event driver for 2D and for 3D networks of at most
+        ``partfrac.results.run.AUTO_EXACT_MAX_PARTICLES`` particles, the finite-step driver
+        above where it can run them; the run records which and why), ``events`` (exact, one
+        step per strut event) or ``steps`` (finite steps, each the minimum of the step's
+        potential, many strut changes per step: for large 3D networks, see
+        :mod:`partfrac.solvers.steps`; control ``path`` or ``displacement`` only, see
+        :mod:`partfrac.solvers.driver_check`).
     step_energy
         ``steps`` driver: energy dissipated per step, N·mm (None: the fracture energy of the
         struts crossing the middle cross-section over ``steps_per_crack``).
@@ -104,7 +107,7 @@ class SolverOptions:
     control: str = "path"
     allow_jumps: bool = True
     face_guess: str = "auto"
-    driver: str = "events"
+    driver: str = "auto"
     step_energy: float | None = None
     steps_per_crack: float = 50.0
     compiled: str = "auto"
