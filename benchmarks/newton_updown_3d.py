@@ -47,7 +47,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from potential_prototype_3d import (  # noqa: E402
     GHOST,
-    StepLaw,
     compare,
     crack_energy,
     operators,
@@ -59,7 +58,7 @@ import partfrac  # noqa: E402
 from partfrac.solvers.assembly import Assembler  # noqa: E402
 from partfrac.solvers.live_factor import LiveFactor as PackageFactor  # noqa: E402
 from partfrac.solvers.potential_step import minimise_step  # noqa: E402
-from partfrac.solvers.step_law import StepLaw as PackageStepLaw  # noqa: E402
+from partfrac.solvers.step_law import StepLaw  # noqa: E402
 
 PROGRESS = False  # a line every ten steps
 UPDATE_EVERY = 1  # "always": bring the factor to the iterate's slopes every this many iterations
@@ -222,7 +221,7 @@ def minimise(step, Bf, BfT, bc, q0, lam, M, tol, max_its, P_scale, load, st):  #
             p = -p if INDEFINITE == "flip" else -z
             g0 = float(g @ p)
         dd = Bf @ p
-        t, _ = step.line_search(d, dd, P, g0)
+        t = step.line_search(d, dd, P, g0).t
         if not np.isfinite(t):
             break
         q = q + t * p
@@ -283,7 +282,7 @@ def run(
         if time.perf_counter() - t0 > max_wall:
             st.status = "wall limit"
             break
-        step = PackageStepLaw(law, kap) if live is not None else StepLaw(law, kap)
+        step = StepLaw(law, kap)
         rank0 = M.rank + M.n_refactor * M.max_rank
         while True:
             lam_new = lam + dlam

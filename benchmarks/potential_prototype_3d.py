@@ -159,110 +159,15 @@ from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
 
 import partfrac
 from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.step_law import StepLaw
 
 TRACE: list | None = None  # (iteration, relative residual) of every iteration, where a list
 GHOST = 1e-12  # the drivers' ghost stiffness, times the elastic diagonal (preconditioner only)
 
 
 # ---------------------------------------------------------------------- the step law
-class StepLaw:
-    """The force of every strut as a function of its elongation alone within one step, with the
-    history of the step start ``κ_n`` and backward Euler (``κ = max(κ_n, Δ)``): a continuous
-    piecewise-linear function with four knots ``0 ≤ Δ_pl ≤ κ_n ≤ Δ_f`` and slopes
-    ``S, 0, S, k_s, 0`` (closed, open, unloading or elastic, softening, broken). Its integral is
-    the strut's incremental potential; their sum is the step's potential ``Π`` of the free
-    displacements at a prescribed load-point displacement: C¹ and piecewise quadratic."""
-
-    def __init__(self, law, kappa_n: np.ndarray) -> None:  # noqa: ANN001
-        S = law.S
-        a1 = np.asarray(law.delta_pl(kappa_n), dtype=np.float64).copy()
-        a2 = np.maximum(kappa_n, a1)
-        a3 = np.maximum(law.d_f, a2)
-        self.S, self.ks = S, law.k_s  # 0 for a brittle (snapback) strut
-        self.k = (np.zeros_like(a1), a1, a2, a3)  # the knots, each contiguous
-        z = np.zeros_like(S)
-        self.slopes = np.column_stack([S, z, S, self.ks, z])  # intervals 0..4
-
-    def force(self, d: np.ndarray) -> np.ndarray:
-        _, a1, a2, a3 = self.k
-        return (
-            self.S * np.minimum(d, 0.0)
-            + self.S * (np.clip(d, a1, a2) - a1)
-            + self.ks * (np.clip(d, a2, a3) - a2)
-        )
-
-    def _piece(self, d: np.ndarray, right: bool, sel: np.ndarray | None = None) -> np.ndarray:
-        """Index of the interval ``d`` is in (right: knots ≤ d counted; left: knots < d)."""
-        idx = np.zeros(d.shape, dtype=np.intp)
-        for a in self.k:
-            a = a if sel is None else a[sel]
-            idx += (a <= d) if right else (a < d)
-        return idx
-
-    def slope(
-        self, d: np.ndarray, direction: np.ndarray | None = None, sel: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Slope of each strut's step law at ``d`` on the side ``direction`` points to (right
-        where it is None); ``sel``: the struts ``d`` is of (all where None)."""
-        idx = self._piece(d, True, sel)
-        if direction is not None:
-            idx = np.where(direction < 0, self._piece(d, False, sel), idx)
-        slopes = self.slopes if sel is None else self.slopes[sel]
-        return np.take_along_axis(slopes, idx[:, None], 1)[:, 0]
-
-    def line_search(
-        self, d: np.ndarray, dd: np.ndarray, P0: np.ndarray, g0: float
-    ) -> tuple[float, int]:
-        """The first minimiser ``t > 0`` of ``Π(Δ + t δ)`` along the line, exactly: the
-        derivative ``Σ P(Δ + t δ) δ`` is piecewise linear in ``t`` with the struts' knots as its
-        knots. A bracket first (the derivative ≥ 0 at ``t_hi``: ``t = 1``, the step of a good
-        preconditioner, then ×4), then a walk over the knots inside it only. ``P0``: the
-        forces at ``Δ``, ``g0``: the derivative at ``t = 0`` (negative). Returns ``(t, knots
-        crossed)``; ``t = inf`` where no bracket is found (unbounded)."""
-        t_hi = 1.0
-        for _ in range(60):
-            P_hi = self.force(d + t_hi * dd)
-            if float(P_hi @ dd) >= 0.0:
-                break
-            t_hi *= 4.0
-        else:
-            return np.inf, 0
-        d_hi = d + t_hi * dd
-        lo, hi = np.minimum(d, d_hi), np.maximum(d, d_hi)
-        # struts with a knot in [lo, hi]: their slope may change along the line
-        inside = (self._piece(hi, True) - self._piece(lo, False)) > 0
-        out = ~inside
-        # the others keep one slope: their curvature from the two force evaluations
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c_out = float(((P_hi[out] - P0[out]) @ dd[out]) / t_hi)
-        sel = np.flatnonzero(inside & (dd != 0.0))
-        dn, ddn = d[sel], dd[sel]
-        c0 = c_out + float(self.slope(dn, ddn, sel) @ (ddn * ddn))
-        K = np.column_stack([a[sel] for a in self.k])
-        T = (K - dn[:, None]) / ddn[:, None]
-        sl = self.slopes[sel]
-        jump_r = (sl[:, 1:] - sl[:, :-1]) * (ddn * ddn)[:, None]
-        jump = np.where(ddn[:, None] > 0, jump_r, -jump_r)  # knot j: interval j <-> j + 1
-        ok = (T > 0.0) & (T <= t_hi)
-        t, jmp = T[ok], jump[ok]
-        order = np.argsort(t, kind="stable")
-        t, jmp = t[order], jmp[order]
-        c_after = c0 + np.cumsum(jmp)
-        c_before = np.concatenate([[c0], c_after[:-1]])
-        gk = g0 + np.cumsum(c_before * np.diff(np.concatenate([[0.0], t])))
-        hit = np.flatnonzero(gk >= 0.0)
-        if hit.size:
-            k = int(hit[0])
-            t_prev = t[k - 1] if k > 0 else 0.0
-            g_prev = gk[k - 1] if k > 0 else g0
-            c = c_before[k]
-            return (t_prev - g_prev / c if c > 0 else t[k]), k
-        c = c_after[-1] if t.size else c0
-        if c <= 0:  # round-off only: the derivative is ≥ 0 at t_hi
-            return t_hi, int(t.size)
-        t_last = t[-1] if t.size else 0.0
-        g_last = gk[-1] if t.size else g0
-        return min(t_last - g_last / c, t_hi), int(t.size)
+# partfrac.solvers.step_law.StepLaw: each strut's force within one step as a function of its
+# elongation (knots 0 ≤ Δ_pl ≤ κ_n ≤ Δ_f, slopes S, 0, S, k_s, 0), and its exact line search
 
 
 # ---------------------------------------------------------------------- linear algebra
@@ -569,7 +474,8 @@ def _minimise(step, Bf, BfT, bc, q0, lam, M, tol, max_its, P_scale, load, refact
             p = -z
             g0 = -gz
         dd = Bf @ p
-        t, k = step.line_search(d, dd, P, g0)
+        line = step.line_search(d, dd, P, g0)
+        t, k = line.t, line.crossed
         if not np.isfinite(t):
             break
         crossed += k
