@@ -147,6 +147,16 @@ def prism_84(seed: int = 0) -> Particles:
     return pack_random(box, grad, seed)
 
 
+def prism_36(seed: int = 0) -> Particles:
+    """A 36 × 16 × 16 mm prism of spheres of 6, 4 and 3 mm (467 struts at seed 0): the 3D
+    specimen of the kept checkpoints and of the drivers' small 3D comparisons."""
+    from partfrac.geometry import Gradation, pack_random
+
+    box = Box(np.array([36.0, 16.0, 16.0]))
+    grad = Gradation.from_fractions([6.0, 4.0, 3.0], [0.25, 0.1, 0.08], box)
+    return pack_random(box, grad, seed)
+
+
 def prism_800() -> Particles:
     """800 spheres of the 1A gradation in a box of the 1A proportions, seed 2."""
     from partfrac.geometry import Gradation, pack_random

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers import prism_36
 
 import partfrac
-from partfrac.geometry import Box, Gradation, pack_random
 from partfrac.io.checkpoint import read_checkpoint, write_checkpoint
 from partfrac.io.run_files import write_curve_csv
 from partfrac.specimens.tension import Specimen
@@ -25,9 +25,7 @@ DATA = Path(__file__).parent / "data" / "checkpoints"
 
 
 def _prism() -> Specimen:
-    box = Box(np.array([36.0, 16.0, 16.0]))
-    grad = Gradation.from_fractions([6.0, 4.0, 3.0], [0.25, 0.1, 0.08], box)
-    return partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
+    return partfrac.direct_tension(None, particles=prism_36())
 
 
 def _tension_1a() -> Specimen:

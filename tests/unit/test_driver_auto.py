@@ -9,17 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import prism_36
 
 import partfrac
-from partfrac.geometry import Box, Gradation, pack_random
 from partfrac.results import run as run_module
 from partfrac.solvers.options import SolverOptions
 
 
 def _prism(gauge: str | None = None) -> partfrac.Specimen:
-    box = Box(np.array([36.0, 16.0, 16.0]))
-    grad = Gradation.from_fractions([6.0, 4.0, 3.0], [0.25, 0.1, 0.08], box)
-    return partfrac.direct_tension(None, particles=pack_random(box, grad, 0), gauge=gauge)
+    return partfrac.direct_tension(None, particles=prism_36(), gauge=gauge)
 
 
 def test_2d_runs_on_the_exact_driver_and_says_why() -> None:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import prism_36
 
 import partfrac
 from partfrac.io.checkpoint import CheckpointWriter, problem_fingerprint, read_checkpoint
@@ -157,11 +158,7 @@ def test_step_driver_resumes_from_a_checkpoint_bit_for_bit(tmp_path: Path) -> No
 
 
 def _small_prism() -> partfrac.Specimen:
-    from partfrac.geometry import Box, Gradation, pack_random
-
-    box = Box(np.array([36.0, 16.0, 16.0]))
-    grad = Gradation.from_fractions([6.0, 4.0, 3.0], [0.25, 0.1, 0.08], box)
-    return partfrac.direct_tension(None, particles=pack_random(box, grad, 0))
+    return partfrac.direct_tension(None, particles=prism_36())
 
 
 @pytest.mark.parametrize(
