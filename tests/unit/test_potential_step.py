@@ -11,8 +11,9 @@ import scipy.sparse.linalg as spl
 
 import partfrac
 from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.base_tangent import ghost_stiffness
 from partfrac.solvers.linear import cholmod_available
-from partfrac.solvers.live_factor import GHOST, LiveFactor
+from partfrac.solvers.live_factor import LiveFactor
 from partfrac.solvers.potential_step import minimise_step
 from partfrac.solvers.step_law import StepLaw
 from partfrac.solvers.system import DriveSystem
@@ -132,7 +133,7 @@ def test_live_factor_solves_like_a_fresh_factor(method: str, max_rank: int) -> N
     F = LiveFactor(sys.Bf, S, method=method, max_rank=max_rank)
     asm = Assembler(sys.Bf)
     BfT = sys.Bf.T.tocsr()
-    ghost = GHOST * np.asarray(BfT.multiply(BfT) @ S).ravel()
+    ghost = ghost_stiffness(BfT, S)
     rng = np.random.default_rng(5)
     k = S.copy()
     b = rng.standard_normal(sys.Bf.shape[1])

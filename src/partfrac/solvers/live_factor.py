@@ -26,12 +26,10 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from partfrac.solvers.assembly import Assembler
+from partfrac.solvers.base_tangent import ghost_stiffness
 from partfrac.solvers.linear import SingularStiffnessError, cholmod_available
 
 FloatArray = NDArray[np.float64]
-
-#: The ghost stiffness, a fraction of each diagonal entry of the elastic stiffness.
-GHOST = 1e-12
 
 #: The number of changed struts above which one numeric factorization costs less than their
 #: rank updates: timed on 3D prisms of 2 609 to 21 549 particles, one factorization cost as
@@ -81,9 +79,8 @@ class LiveFactor:
         if use_cholmod and not cholmod_available():
             raise ValueError("method: 'cholmod' needs scikit-sparse, which is not installed")
         self.method = "cholmod" if use_cholmod else "superlu"
-        BfT = Bf.T.tocsr()
         self._BfT_cols = Bf.T.tocsc()
-        self.ghost = GHOST * np.asarray(BfT.multiply(BfT) @ S).ravel()
+        self.ghost = ghost_stiffness(Bf.T.tocsr(), S)
         self._asm = Assembler(Bf)
         self.k = np.maximum(np.asarray(S, dtype=np.float64), 0.0)
         #: numeric factorizations, rank updates (calls and their total rank), solves
